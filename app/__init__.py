@@ -1,0 +1,1 @@
+"""seampath station application."""

@@ -1,0 +1,15 @@
+"""seampath run — being built (see the issue for this room)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("rest", nargs=argparse.REMAINDER)
+
+
+def run(args: argparse.Namespace) -> int:
+    from app.errors import InputError
+
+    raise InputError("'run' is not available in this build yet")

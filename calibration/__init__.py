@@ -1,0 +1,1 @@
+"""Camera models, frames and SE(3), and the calibration procedures that fill them."""
