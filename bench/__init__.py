@@ -1,0 +1,1 @@
+"""Acceptance benchmarks (`make bench`). Each module has ``main(out_dir) -> dict``."""

@@ -1,0 +1,51 @@
+"""Run every benchmark and write bench/results/<name>.json plus a summary on stdout.
+
+  python -m bench.run_all [--only NAME ...] [--out bench/results]
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import json
+import sys
+import time
+from pathlib import Path
+
+# name -> module with main(out_dir: Path) -> dict. An explicit list, in pipeline order.
+BENCHMARKS: dict[str, str] = {
+    "locate": "bench.bench_locate",
+    "path": "bench.bench_path",
+    "segment": "bench.bench_segment",
+    "robot": "bench.bench_robot",
+    "calibration": "bench.bench_calibration",
+    "bead": "bench.bench_bead",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--only", nargs="*", choices=sorted(BENCHMARKS))
+    parser.add_argument("--out", type=Path, default=Path("bench/results"))
+    args = parser.parse_args(argv)
+    names = args.only or list(BENCHMARKS)
+    args.out.mkdir(parents=True, exist_ok=True)
+    failed = []
+    for name in names:
+        try:
+            module = importlib.import_module(BENCHMARKS[name])
+        except ModuleNotFoundError as exc:
+            print(f"[{name}] not available: {exc}", file=sys.stderr)
+            failed.append(name)
+            continue
+        start = time.perf_counter()
+        print(f"[{name}] running ...", file=sys.stderr)
+        result = module.main(args.out)
+        result["bench_seconds"] = round(time.perf_counter() - start, 1)
+        (args.out / f"{name}.json").write_text(json.dumps(result, indent=2) + "\n")
+        print(json.dumps({name: result}, indent=2))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
