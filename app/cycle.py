@@ -1,0 +1,357 @@
+"""The cleaning cycle as an explicit state machine, one corner at a time.
+
+    LOCATE ──> APPROACH ──> INSPECT ──(no seam)──────────────> DONE (clean)
+                              │  ▲
+                      (seam)  ▼  │ (look again)
+                             PLAN ──> CLEAN
+    any phase ──(low confidence / implausible seam / pass limit)──> FLAGGED
+    any phase ──(fault)──> FAILED: motion stopped, tool off, run record kept
+
+Every transition is recorded with its time. A fault stops the whole run (a person must look);
+the run record on disk lets ``seampath run`` resume without redoing finished corners.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import enum
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.errors import DeviceError, NothingFoundError, SafetyError
+from calibration.se3 import invert, look_at, matrix_to_pose
+
+
+class Phase(enum.StrEnum):
+    LOCATE = "locate"
+    APPROACH = "approach"
+    INSPECT = "inspect"
+    PLAN = "plan"
+    CLEAN = "clean"
+    DONE = "done"
+    FLAGGED = "flagged"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class CornerTask:
+    """One corner to clean. ``profile_height_m`` comes with the order (the profile type): the
+    top face the vision back-projects onto."""
+
+    frame_id: int
+    corner_index: int
+    profile_height_m: float
+    profile_width_m: float
+
+    @property
+    def key(self) -> str:
+        return f"frame{self.frame_id:03d}_corner{self.corner_index}"
+
+
+@dataclass(frozen=True)
+class CycleSettings:
+    max_passes: int = 3
+    min_locate_confidence: float = 0.3
+    min_seam_score: float = 0.5
+    view_height_m: float = 0.22  # wrist camera above the top face while inspecting
+    max_direction_error_rad: float = 0.35  # seam from the wrist vs. from the fixed camera
+    max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
+    approach_speed_mps: float = 0.25
+    approach_accel_mps2: float = 0.5
+
+
+@dataclass
+class Transition:
+    t_s: float
+    phase: str
+    note: str = ""
+
+
+@dataclass
+class CornerRecord:
+    task: CornerTask
+    status: str = "pending"  # clean | flagged | failed
+    clean: bool = False
+    passes: int = 0
+    message: str = ""
+    located: dict[str, Any] | None = None
+    inspections: list[dict[str, Any]] = field(default_factory=list)
+    transitions: list[Transition] = field(default_factory=list)
+    timings_s: dict[str, float] = field(default_factory=dict)
+    truth: dict[str, Any] = field(default_factory=dict)
+    images: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "key": self.task.key,
+            "frame_id": self.task.frame_id,
+            "corner_index": self.task.corner_index,
+            "status": self.status,
+            "clean": self.clean,
+            "passes": self.passes,
+            "message": self.message,
+            "located": self.located,
+            "inspections": self.inspections,
+            "transitions": [t.__dict__ for t in self.transitions],
+            "timings_s": {k: round(v, 4) for k, v in self.timings_s.items()},
+            "images": self.images,
+            **self.truth,
+        }
+
+
+class Locator(Protocol):
+    def __call__(self, image: NDArray[np.uint8], camera: Any, plane_z: float) -> Any: ...
+
+
+class Station(Protocol):
+    """What the cycle needs from a station (sim or real)."""
+
+    fixed_camera: Any
+    wrist_camera: Any
+    robot: Any
+    tool: Any
+    segmenter: Any
+    locator: Locator
+    tcp_from_flange: NDArray[np.float64]
+
+    def present(self, task: CornerTask) -> None: ...
+
+    def plan_cleaning(self, centerline_base: NDArray[np.float64], task: CornerTask) -> Any: ...
+
+    def after_pass(self, task: CornerTask) -> None: ...
+
+    def truth(self, task: CornerTask, executed: list[NDArray[np.float64]]) -> dict[str, Any]: ...
+
+
+class Reporter(Protocol):
+    def fixed_overlay(self, record: CornerRecord, image: Any, result: Any) -> str | None: ...
+
+    def wrist_overlay(
+        self, record: CornerRecord, image: Any, detection: Any, centerline_px: Any, pass_no: int
+    ) -> str | None: ...
+
+
+class CycleFaultError(Exception):
+    """A fault that stopped the run; the record says what happened."""
+
+
+class CleaningCycle:
+    def __init__(
+        self,
+        station: Station,
+        settings: CycleSettings,
+        reporter: Reporter | None = None,
+        clock: Callable[[], float] = time.perf_counter,
+    ) -> None:
+        self.station = station
+        self.settings = settings
+        self.reporter = reporter
+        self.clock = clock
+
+    # ------------------------------------------------------------------ state machine
+    def run_corner(self, task: CornerTask) -> CornerRecord:
+        record = CornerRecord(task)
+        start = self.clock()
+        executed: list[NDArray[np.float64]] = []
+        phase = Phase.LOCATE
+        context: dict[str, Any] = {}
+        try:
+            self.station.present(task)
+            while phase not in (Phase.DONE, Phase.FLAGGED, Phase.FAILED):
+                record.transitions.append(Transition(self.clock() - start, phase.value))
+                t0 = self.clock()
+                phase = self._step(phase, task, record, context, executed)
+                key = record.transitions[-1].phase
+                record.timings_s[key] = record.timings_s.get(key, 0.0) + self.clock() - t0
+        except (DeviceError, SafetyError) as exc:
+            self._safe_stop()
+            record.status = "failed"
+            record.message = f"{type(exc).__name__}: {exc}"
+            record.transitions.append(
+                Transition(self.clock() - start, Phase.FAILED.value, record.message)
+            )
+            record.timings_s["total"] = self.clock() - start
+            record.truth = self.station.truth(task, executed)
+            raise CycleFaultError(record.message) from exc
+        record.transitions.append(Transition(self.clock() - start, phase.value, record.message))
+        if phase is Phase.DONE:
+            record.status = "clean"
+        elif phase is Phase.FLAGGED:
+            record.status = "flagged"
+        record.timings_s["total"] = self.clock() - start
+        record.truth = self.station.truth(task, executed)
+        if "clean" in record.truth:  # the simulator knows the real answer
+            record.clean = bool(record.truth["clean"])
+        return record
+
+    def _step(
+        self,
+        phase: Phase,
+        task: CornerTask,
+        record: CornerRecord,
+        ctx: dict[str, Any],
+        executed: list[NDArray[np.float64]],
+    ) -> Phase:
+        if phase is Phase.LOCATE:
+            return self._locate(task, record, ctx)
+        if phase is Phase.APPROACH:
+            self._move_to_view(ctx["view_tcp_pose"])
+            return Phase.INSPECT
+        if phase is Phase.INSPECT:
+            return self._inspect(task, record, ctx)
+        if phase is Phase.PLAN:
+            ctx["toolpath"] = self.station.plan_cleaning(ctx["centerline_base"], task)
+            record.inspections[-1]["toolpath_waypoints"] = len(ctx["toolpath"])
+            return Phase.CLEAN
+        if phase is Phase.CLEAN:
+            executed.append(self._clean(ctx["toolpath"]))
+            record.passes += 1
+            self.station.after_pass(task)
+            self._move_to_view(ctx["view_tcp_pose"])
+            return Phase.INSPECT
+        raise AssertionError(f"no step for {phase}")
+
+    # ------------------------------------------------------------------ phases
+    def _locate(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
+        frame = self.station.fixed_camera.capture()
+        try:
+            result = self.station.locator(
+                frame.image, self.station.fixed_camera.model, task.profile_height_m
+            )
+        except NothingFoundError as exc:
+            record.message = f"corner not found by the fixed camera: {exc}"
+            return Phase.FLAGGED
+        corner = np.asarray(result.corner_base_m, dtype=np.float64)
+        direction = np.asarray(result.seam_direction_base, dtype=np.float64)
+        record.located = {
+            "corner_px": list(map(float, result.corner_px)),
+            "corner_base_m": corner.tolist(),
+            "seam_direction_base": direction.tolist(),
+            "confidence": float(result.confidence),
+        }
+        if self.reporter:
+            name = self.reporter.fixed_overlay(record, frame.image, result)
+            if name:
+                record.images.append(name)
+        if result.confidence < self.settings.min_locate_confidence:
+            record.message = f"corner confidence {result.confidence:.2f} below the gate"
+            return Phase.FLAGGED
+        ctx["corner"] = corner
+        ctx["direction"] = direction / np.linalg.norm(direction)
+        ctx["view_tcp_pose"] = self._view_pose(task, corner, ctx["direction"])
+        return Phase.APPROACH
+
+    def _view_pose(
+        self, task: CornerTask, corner: NDArray[np.float64], direction: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """TCP pose that puts the wrist camera straight above the middle of the miter, with the
+        seam running along the image's x axis."""
+        miter = task.profile_width_m * np.sqrt(2.0)
+        target = np.array([*(corner[:2] + direction * miter / 2.0), task.profile_height_m])
+        eye = target + np.array([0.0, 0.0, self.settings.view_height_m])
+        up = np.array([-direction[1], direction[0], 0.0])  # image "up" perpendicular to the seam
+        base_from_camera = look_at(eye, target, up=up)
+        flange_from_camera = self.station.wrist_camera.model.flange_from_camera
+        base_from_flange = base_from_camera @ invert(flange_from_camera)
+        return matrix_to_pose(base_from_flange @ invert(self.station.tcp_from_flange))
+
+    def _inspect(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
+        from app.vision.seam_path import centerline_from_mask, centerline_to_base
+
+        frame = self.station.wrist_camera.capture()
+        base_from_flange = self.station.robot.state().base_from_flange
+        t0 = self.clock()
+        detections = [
+            d
+            for d in self.station.segmenter.predict(frame.image)
+            if d.score >= self.settings.min_seam_score
+        ]
+        inspection: dict[str, Any] = {
+            "pass": record.passes,
+            "segment_s": round(self.clock() - t0, 4),
+            "detections": [
+                {"score": float(d.score), "box": [float(v) for v in d.box]} for d in detections
+            ],
+        }
+        record.inspections.append(inspection)
+        if not detections:
+            if self.reporter:
+                name = self.reporter.wrist_overlay(record, frame.image, None, None, record.passes)
+                if name:
+                    record.images.append(name)
+            record.message = "no seam seen" if record.passes else "no seam seen on the first look"
+            return Phase.DONE
+        if record.passes >= self.settings.max_passes:
+            record.message = f"seam still seen after {record.passes} passes (pass limit)"
+            return Phase.FLAGGED
+        best = max(detections, key=lambda d: d.score)
+        try:
+            path = centerline_from_mask(best.mask)
+        except NothingFoundError as exc:
+            record.message = f"seam mask gives no path: {exc}"
+            return Phase.FLAGGED
+        centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
+        points = centerline_to_base(
+            centerline_px, self.station.wrist_camera.model, base_from_flange, task.profile_height_m
+        )
+        if self.reporter:
+            name = self.reporter.wrist_overlay(
+                record, frame.image, best, centerline_px, record.passes
+            )
+            if name:
+                record.images.append(name)
+        problem = self._implausible(points, task, ctx["direction"])
+        inspection["path_points"] = len(points)
+        inspection["path_length_m"] = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+        if problem:
+            record.message = f"implausible seam: {problem}"
+            return Phase.FLAGGED
+        ctx["centerline_base"] = points
+        return Phase.PLAN
+
+    def _implausible(
+        self, points: NDArray[np.float64], task: CornerTask, direction: NDArray[np.float64]
+    ) -> str:
+        """A seam that is far from where the fixed camera put it is not cut: better a flag."""
+        if record_len := float(np.sum(np.linalg.norm(np.diff(points[:, :2], axis=0), axis=1))):
+            miter = task.profile_width_m * np.sqrt(2.0)
+            high = self.settings.max_seam_length
+            if record_len > high * miter:
+                return f"length {record_len * 1e3:.0f} mm > {high:.1f} x miter {miter * 1e3:.0f} mm"
+        chord = points[-1, :2] - points[0, :2]
+        if np.linalg.norm(chord) > 1e-3:
+            cos = abs(float(np.dot(chord / np.linalg.norm(chord), direction)))
+            angle = float(np.arccos(np.clip(cos, -1.0, 1.0)))
+            if angle > self.settings.max_direction_error_rad:
+                return f"direction {np.degrees(angle):.0f} deg off the located seam"
+        return ""
+
+    # ------------------------------------------------------------------ motion
+    def _move_to_view(self, tcp_pose: NDArray[np.float64]) -> None:
+        self.station.robot.move_linear(
+            tcp_pose, self.settings.approach_speed_mps, self.settings.approach_accel_mps2
+        )
+
+    def _clean(self, toolpath: Any) -> NDArray[np.float64]:
+        """Tool on, path, tool off. The path was validated whole by ``move_path`` before any
+        motion; on any fault the tool goes off and motion stops before the error propagates."""
+        robot, tool = self.station.robot, self.station.tool
+        try:
+            tool.enable()
+            robot.move_path(toolpath)
+        except BaseException:
+            self._safe_stop()
+            raise
+        tool.disable()
+        return np.asarray(toolpath.positions[toolpath.tool_on], dtype=np.float64)
+
+    def _safe_stop(self) -> None:
+        # Stopping must try every device even when one of them is the one that failed.
+        for action in (self.station.robot.stop, self.station.tool.disable):
+            with contextlib.suppress(Exception):
+                action()
