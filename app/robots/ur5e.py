@@ -1,0 +1,219 @@
+"""UR5e kinematics from Universal Robots' DH table: forward kinematics and closed-form IK.
+
+Standard DH (Craig's "distal" convention as UR publishes it): ``T_i = Rz(q_i) Tz(d_i) Tx(a_i)
+Rx(alpha_i)``; ``base_from_flange = T_1 ... T_6``. The TCP is the flange times a fixed
+``flange_from_tcp`` offset (a UR pose ``[x, y, z, rx, ry, rz]`` in the flange frame, the same
+number the teach pendant's TCP setting holds).
+
+The inverse is the usual geometric solution for UR arms (three parallel axes 2-3-4, a spherical-ish
+wrist with offsets): shoulder left/right (q1), wrist up/down (q5), elbow up/down (q3) give up to 8
+solutions. Derivation used here, in frame 1 (after q1, before q2), where joints 2, 3 and 4 all
+turn about z1:
+
+- the wrist-2 origin p05 = p06 - d6 * z6 lies at height d4 along z1: ``p05 . (s1, -c1, 0) = d4``;
+- ``R16 = Rz(q2+q3+q4) Ry(-q5) Rz(q6)``, so ``R16[2, 2] = c5`` and
+  ``R16[2, :2] = (s5 c6, -s5 s6)``;
+- joints 2-3 are a planar 2-link arm reaching the frame-4 origin (x, y in frame 1).
+
+Units: metres and radians. Joints are numbered 1..6 in messages (shoulder pan .. wrist 3).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from calibration.se3 import invert, matrix_to_pose, pose_to_matrix
+
+Array = NDArray[np.float64]
+
+# Universal Robots' published UR5e DH parameters (DESIGN.md).
+UR5E_A = (0.0, -0.425, -0.3922, 0.0, 0.0, 0.0)
+UR5E_D = (0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996)
+UR5E_ALPHA = (math.pi / 2, 0.0, 0.0, math.pi / 2, -math.pi / 2, 0.0)
+
+# Controller joint range is +-2 pi on every joint; the planner keeps the elbow within +-pi
+# because beyond it the forearm folds through the upper arm.
+JOINT_LIMITS_RAD = np.array(
+    [2 * math.pi, 2 * math.pi, math.pi, 2 * math.pi, 2 * math.pi, 2 * math.pi]
+)
+MAX_JOINT_SPEED_RAD_S = math.pi
+
+_TWO_PI = 2.0 * math.pi
+
+
+def _dh(a: float, d: float, alpha: float, theta: float) -> Array:
+    ct, st = math.cos(theta), math.sin(theta)
+    ca, sa = math.cos(alpha), math.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def _wrap(angle: float) -> float:
+    """Angle in (-pi, pi]."""
+    return math.atan2(math.sin(angle), math.cos(angle))
+
+
+@dataclass(frozen=True)
+class UR5eKinematics:
+    """Forward and inverse kinematics of a UR5e with a fixed TCP offset.
+
+    tcp_offset: ``flange_from_tcp`` as a UR pose (m, axis-angle rad).
+    joint_limits: (6,) symmetric limits |q_j| <= joint_limits[j] used when choosing solutions.
+    """
+
+    tcp_offset: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    joint_limits: tuple[float, ...] = tuple(JOINT_LIMITS_RAD.tolist())
+    a: tuple[float, ...] = UR5E_A
+    d: tuple[float, ...] = UR5E_D
+    alpha: tuple[float, ...] = UR5E_ALPHA
+    _flange_from_tcp: Array = field(init=False, repr=False, compare=False)
+    _tcp_from_flange: Array = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        flange_from_tcp = pose_to_matrix(np.asarray(self.tcp_offset, dtype=np.float64))
+        object.__setattr__(self, "_flange_from_tcp", flange_from_tcp)
+        object.__setattr__(self, "_tcp_from_flange", invert(flange_from_tcp))
+
+    # ------------------------------------------------------------------ forward
+    def joint_transforms(self, q: ArrayLike) -> list[Array]:
+        """``base_from_frame_i`` for i = 1..6 (6 matrices)."""
+        qs = np.asarray(q, dtype=np.float64).reshape(6)
+        out = []
+        T = np.eye(4)
+        for i in range(6):
+            T = T @ _dh(self.a[i], self.d[i], self.alpha[i], float(qs[i]))
+            out.append(T)
+        return out
+
+    def fk_flange(self, q: ArrayLike) -> Array:
+        """``base_from_flange`` (4x4) for joint angles q (6,)."""
+        return self.joint_transforms(q)[-1]
+
+    def fk(self, q: ArrayLike) -> Array:
+        """``base_from_tcp`` (4x4)."""
+        return self.fk_flange(q) @ self._flange_from_tcp
+
+    def fk_pose(self, q: ArrayLike) -> Array:
+        """TCP pose ``[x, y, z, rx, ry, rz]`` for q."""
+        return matrix_to_pose(self.fk(q))
+
+    def flange_from_tcp(self) -> Array:
+        return self._flange_from_tcp.copy()
+
+    def tcp_to_flange(self, base_from_tcp: ArrayLike) -> Array:
+        """``base_from_flange`` that puts the TCP at ``base_from_tcp``."""
+        return np.asarray(base_from_tcp, dtype=np.float64) @ self._tcp_from_flange
+
+    # ------------------------------------------------------------------ inverse
+    def ik_flange_all(self, base_from_flange: ArrayLike, q6_hint: float = 0.0) -> Array:
+        """All closed-form solutions (k, 6), k <= 8, each angle in (-pi, pi].
+
+        ``q6_hint`` is used for q6 when the wrist is singular (sin q5 ~ 0), where q4 and q6 turn
+        about the same axis and only their sum is defined.
+        """
+        T = np.asarray(base_from_flange, dtype=np.float64)
+        a2, a3 = self.a[1], self.a[2]
+        d1, d4, d5, d6 = self.d[0], self.d[3], self.d[4], self.d[5]
+        p05 = T[:3, 3] - d6 * T[:3, 2]
+        r = math.hypot(p05[0], p05[1])
+        if r < abs(d4) - 1e-12:
+            return np.empty((0, 6))  # wrist centre inside the shoulder cylinder: unreachable
+        phi = math.atan2(p05[1], p05[0])
+        s = min(1.0, abs(d4) / r) if r > 0 else 1.0
+        asin_s = math.asin(s)
+        q1_options = (phi + asin_s, phi + math.pi - asin_s)
+        sols: list[list[float]] = []
+        for q1 in q1_options:
+            T01 = _dh(self.a[0], d1, self.alpha[0], q1)
+            T16 = invert(T01) @ T
+            c5 = max(-1.0, min(1.0, T16[2, 2]))
+            if abs(T16[2, 2]) > 1.0 + 1e-9:
+                continue
+            base5 = math.acos(c5)
+            for q5 in (base5, -base5):
+                s5 = math.sin(q5)
+                if abs(s5) < 1e-10:
+                    q6 = q6_hint
+                else:
+                    q6 = math.atan2(-T16[2, 1] / s5, T16[2, 0] / s5)
+                T45 = _dh(self.a[4], d5, self.alpha[4], q5)
+                T56 = _dh(self.a[5], d6, self.alpha[5], q6)
+                T14 = T16 @ invert(T45 @ T56)
+                x, y = T14[0, 3], T14[1, 3]
+                c3 = (x * x + y * y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+                if abs(c3) > 1.0 + 1e-9:
+                    continue
+                c3 = max(-1.0, min(1.0, c3))
+                base3 = math.acos(c3)
+                q234 = math.atan2(T14[1, 0], T14[0, 0])
+                for q3 in (base3, -base3):
+                    q2 = math.atan2(y, x) - math.atan2(a3 * math.sin(q3), a2 + a3 * math.cos(q3))
+                    q4 = q234 - q2 - q3
+                    sols.append([_wrap(q1), _wrap(q2), _wrap(q3), _wrap(q4), _wrap(q5), _wrap(q6)])
+                    if base3 == 0.0:
+                        break  # elbow straight: both branches coincide
+                if base5 == 0.0:
+                    break
+        return np.asarray(sols, dtype=np.float64).reshape(-1, 6)
+
+    def ik_all(self, base_from_tcp: ArrayLike, q6_hint: float = 0.0) -> Array:
+        """All solutions (k, 6) that put the TCP at ``base_from_tcp`` (4x4)."""
+        return self.ik_flange_all(self.tcp_to_flange(base_from_tcp), q6_hint)
+
+    def ik_pose_all(self, pose: ArrayLike, q6_hint: float = 0.0) -> Array:
+        return self.ik_all(pose_to_matrix(pose), q6_hint)
+
+    def nearest(self, solutions: ArrayLike, q_ref: ArrayLike) -> Array | None:
+        """The solution nearest ``q_ref`` (max-abs joint distance), each joint shifted by 2 pi
+        where that brings it closer and stays inside the joint limits. None when no solution
+        fits the limits."""
+        sols = np.asarray(solutions, dtype=np.float64).reshape(-1, 6)
+        ref = np.asarray(q_ref, dtype=np.float64).reshape(6)
+        limits = np.asarray(self.joint_limits, dtype=np.float64)
+        best: Array | None = None
+        best_cost = math.inf
+        for sol in sols:
+            shifted = ref + (np.mod(sol - ref + math.pi, _TWO_PI) - math.pi)
+            # The shifted angle may break a limit where the unshifted one does not: try both.
+            for j in range(6):
+                if abs(shifted[j]) > limits[j] + 1e-9:
+                    alt = shifted[j] - math.copysign(_TWO_PI, shifted[j])
+                    shifted[j] = alt
+            if np.any(np.abs(shifted) > limits + 1e-9):
+                continue
+            cost = float(np.max(np.abs(shifted - ref)))
+            if cost < best_cost:
+                best, best_cost = shifted, cost
+        return best
+
+    def ik_nearest(self, base_from_tcp: ArrayLike, q_ref: ArrayLike) -> Array | None:
+        """The IK solution nearest ``q_ref`` within the joint limits, or None."""
+        ref = np.asarray(q_ref, dtype=np.float64).reshape(6)
+        return self.nearest(self.ik_all(base_from_tcp, q6_hint=float(ref[5])), ref)
+
+    def ik_pose_nearest(self, pose: ArrayLike, q_ref: ArrayLike) -> Array | None:
+        return self.ik_nearest(pose_to_matrix(pose), q_ref)
+
+    # ------------------------------------------------------------ singularities
+    def wrist_center_radius(self, q: ArrayLike) -> float:
+        """Distance of the wrist centre (p05) from the shoulder axis minus |d4|: 0 at the
+        shoulder singularity, where q1 is undefined."""
+        p05 = self.joint_transforms(q)[4][:3, 3]
+        return math.hypot(p05[0], p05[1]) - abs(self.d[3])
+
+
+def wrap_to_pi(q: ArrayLike) -> Array:
+    """Angles wrapped to (-pi, pi]."""
+    a = np.asarray(q, dtype=np.float64)
+    out: Array = np.arctan2(np.sin(a), np.cos(a))
+    return out
