@@ -1,0 +1,200 @@
+"""Calibration boards: chessboard geometry, corner detection, and a renderer for synthetic views.
+
+A board is named by its inner-corner count ``COLSxROWS`` (OpenCV's ``patternSize``: 9x6 for
+the OpenCV sample board) and its square size in metres. The board frame has its origin at the
+first inner corner, x along a row of corners (``cols`` of them), y down the columns, z into the
+board (OpenCV's object-point convention, so that ``solvePnP`` gives ``camera_from_board``).
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.errors import InputError
+from calibration.camera import CameraModel
+from calibration.se3 import transform_points
+
+Array = NDArray[np.float64]
+Image = NDArray[np.uint8]
+
+# cornerSubPix as in OpenCV's calibration sample (samples/cpp/calibration.cpp): an 11x11
+# window, 30 iterations or a 0.1 px step. The stored result for OpenCV's left*.jpg set is
+# reproduced with these (RMS 0.39287 vs 0.39259 stored); the tighter eps 1e-4 of newer samples
+# moves that set's corners enough to give RMS 0.4088 and fx 536.11 (measured).
+SUBPIX_WINDOW = (11, 11)
+SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 0.1)
+
+
+@dataclass(frozen=True)
+class Chessboard:
+    """A chessboard with ``cols`` x ``rows`` inner corners, ``square`` metres apart."""
+
+    cols: int
+    rows: int
+    square: float
+
+    def __post_init__(self) -> None:
+        if self.cols < 2 or self.rows < 2:
+            raise InputError(
+                f"board: expected at least 2x2 inner corners, got {self.cols}x{self.rows}"
+            )
+        if not (np.isfinite(self.square) and self.square > 0):
+            raise InputError(f"square: expected a size in metres > 0, got {self.square}")
+
+    def require_oriented(self) -> None:
+        """Pose work (fixed camera, hand-eye) needs a board frame that is the same in every
+        view; a square pattern is ambiguous by 90 deg and its corner order can turn between
+        views, which silently corrupts the result."""
+        if self.cols == self.rows:
+            raise InputError(
+                f"--board: expected different corner counts along the two sides for pose "
+                f"work, got {self.cols}x{self.rows} (a square pattern has no unique orientation)"
+            )
+
+    @property
+    def pattern_size(self) -> tuple[int, int]:
+        return (self.cols, self.rows)
+
+    @property
+    def count(self) -> int:
+        return self.cols * self.rows
+
+    def object_points(self) -> Array:
+        """Inner corners in the board frame (cols*rows, 3), in OpenCV's detection order."""
+        grid = np.mgrid[0 : self.cols, 0 : self.rows].T.reshape(-1, 2).astype(np.float64)
+        pts = np.zeros((self.count, 3))
+        pts[:, :2] = grid * self.square
+        return pts
+
+
+def parse_board(text: str, square: float) -> Chessboard:
+    """``"9x6"`` and a square size to a :class:`Chessboard`; InputError names ``--board``."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m:
+        raise InputError(f"--board: expected COLSxROWS inner corners such as 9x6, got {text!r}")
+    return Chessboard(int(m.group(1)), int(m.group(2)), float(square))
+
+
+def to_gray(image: Image) -> Image:
+    if image.ndim == 3:
+        return np.asarray(cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), dtype=np.uint8)
+    return image
+
+
+def detect_chessboard(image: Image, board: Chessboard) -> Array | None:
+    """Sub-pixel inner corners (cols*rows, 2) in pixels, or None when the board is not found.
+
+    ``findChessboardCorners`` with adaptive thresholding and normalisation (OpenCV's defaults),
+    then ``cornerSubPix`` with the window of OpenCV's calibration sample.
+    """
+    gray = to_gray(image)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(gray, board.pattern_size, None, flags)
+    if not found or corners is None or len(corners) != board.count:
+        return None
+    refined = cv2.cornerSubPix(gray, corners, SUBPIX_WINDOW, (-1, -1), SUBPIX_CRITERIA)
+    out: Array = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+    return out
+
+
+# --- synthetic views ------------------------------------------------------------------------
+
+
+def render_chessboard(
+    camera: CameraModel,
+    camera_from_board: Array,
+    board: Chessboard,
+    margin_squares: float = 1.0,
+    supersample: int = 3,
+    background: int = 90,
+    rays: Array | None = None,
+) -> Image:
+    """Render a chessboard view through ``camera`` (with its distortion), as 8-bit gray.
+
+    Each (sub-)pixel is inverse-mapped: its ray from ``camera.pixel_rays`` (which undoes the
+    lens distortion) is intersected with the board plane, and the board point's square colour
+    is looked up. A white margin of ``margin_squares`` surrounds the squares, as on a printed
+    board, because ``findChessboardCorners`` needs the outer squares to be bounded by white.
+    Supersampling (``supersample``² rays per pixel) antialiases the edges so that sub-pixel
+    corner detection sees a realistic ramp. ``rays`` lets a caller reuse the (sub-pixel) rays
+    of one camera across many views.
+    """
+    s = int(supersample)
+    if rays is None:
+        rays = pixel_grid_rays(camera, s)
+    R = camera_from_board[:3, :3]
+    t = camera_from_board[:3, 3]
+    # Board plane in camera frame: normal n = R[:, 2], through t. Ray p = lambda * d.
+    n = R[:, 2]
+    denom = rays @ n
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = (t @ n) / denom
+    hit = np.isfinite(lam) & (lam > 0)
+    points_cam = rays * lam[..., None]
+    # Board coordinates of the hit points: R^T (p - t).
+    local = (points_cam - t) @ R  # row-vector form of R^T (p - t)
+    bx = local[..., 0] / board.square + 1.0  # +1: corner 0 is the first inner corner
+    by = local[..., 1] / board.square + 1.0
+    nx, ny = board.cols + 1, board.rows + 1  # squares along each side
+    inside = (bx >= 0) & (bx < nx) & (by >= 0) & (by < ny)
+    on_paper = (
+        (bx >= -margin_squares)
+        & (bx < nx + margin_squares)
+        & (by >= -margin_squares)
+        & (by < ny + margin_squares)
+    )
+    dark = ((np.floor(bx) + np.floor(by)) % 2 == 0) & inside
+    value = np.full(bx.shape, float(background))
+    value[on_paper & hit] = 235.0
+    value[dark & hit] = 20.0
+    h, w = camera.height, camera.width
+    image = value.reshape(h, s, w, s).mean(axis=(1, 3))
+    out: Image = np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return out
+
+
+def pixel_grid_rays(camera: CameraModel, supersample: int = 3) -> Array:
+    """Unit rays (h*s, w*s, 3) through a regular s x s grid inside every pixel.
+
+    Laid out so that ``reshape(h, s, w, s)`` groups the samples of each pixel.
+    """
+    s = int(supersample)
+    offsets = (np.arange(s) + 0.5) / s - 0.5
+    us = (np.arange(camera.width)[:, None] + offsets[None, :]).ravel()
+    vs = (np.arange(camera.height)[:, None] + offsets[None, :]).ravel()
+    uu, vv = np.meshgrid(us, vs)
+    rays: Array = camera.pixel_rays(np.stack([uu, vv], axis=-1))
+    return rays
+
+
+def project_board(camera: CameraModel, camera_from_board: Array, board: Chessboard) -> Array:
+    """True pixel positions (cols*rows, 2) of the inner corners: the renderer's ground truth."""
+    return camera.project(transform_points(camera_from_board, board.object_points()))
+
+
+def solve_board_pose(camera: CameraModel, corners: Array, board: Chessboard) -> tuple[Array, float]:
+    """``camera_from_board`` (4x4) from detected corners, and the view's RMS reprojection (px).
+
+    IPPE (the planar-target solver) gives the pose without an initial guess; Levenberg–Marquardt
+    then minimises the reprojection error, which is what the corner noise model supports.
+    """
+    obj = board.object_points()
+    img = np.asarray(corners, dtype=np.float64).reshape(-1, 1, 2)
+    K, dist = camera.camera_matrix, camera.distortion
+    ok, rvec, tvec = cv2.solvePnP(obj, img, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        raise InputError("board pose: solvePnP found no pose for the detected corners")
+    rvec, tvec = cv2.solvePnPRefineLM(obj, img, K, dist, rvec, tvec)
+    projected, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    err = projected.reshape(-1, 2) - img.reshape(-1, 2)
+    rms = float(np.sqrt(np.mean(np.sum(err**2, axis=1))))
+    R, _ = cv2.Rodrigues(rvec)
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = np.asarray(tvec, dtype=np.float64).ravel()
+    return T, rms
