@@ -1,0 +1,178 @@
+"""From a mask image to the seam's blobs and their sub-pixel outlines.
+
+A binary mask's true boundary lies *between* the last seam pixel and the first background
+pixel (a pixel is seam when more than half of it is covered). ``cv2.findContours`` returns the
+centres of the boundary pixels instead, half a pixel inside. Here the outline is the 0.5 level
+of the lightly smoothed mask by marching squares (``skimage.measure.find_contours``): it runs
+between pixels and the smoothing rounds the staircase, so the outline sits on the true edge to
+a fraction of a pixel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.errors import InputError
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Blob:
+    """One connected component of the mask."""
+
+    label: int
+    area_px: int
+    bbox: tuple[int, int, int, int]  # x, y, w, h
+    centroid_px: tuple[float, float]
+    length_px: float  # long side of the minimum-area rectangle
+    width_px: float  # area / length: the mean width of an elongated blob
+    touches_border: bool
+
+    @property
+    def elongation(self) -> float:
+        return self.length_px / max(self.width_px, 1e-9)
+
+    def summary(self, reason: str) -> dict[str, object]:
+        return {
+            "area_px": self.area_px,
+            "centroid_px": [round(self.centroid_px[0], 2), round(self.centroid_px[1], 2)],
+            "length_px": round(self.length_px, 2),
+            "width_px": round(self.width_px, 2),
+            "reason": reason,
+        }
+
+
+def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint8]:
+    """Check a mask holds exactly two levels and return it as 0/1 uint8 (non-zero = seam).
+
+    A mask of one level (all background, or all seam) or of more than two levels (a grey or
+    colour image, a probability map) is not a binary seam mask: InputError.
+    """
+    m = np.asarray(mask)
+    if m.ndim == 3:
+        if m.shape[2] == 1 or bool(np.all(m == m[..., :1])):
+            m = m[..., 0]
+        else:
+            raise InputError(f"{source}: expected a binary (one-channel) mask, got colour pixels")
+    if m.ndim != 2 or m.size == 0:
+        raise InputError(f"{source}: expected a 2-D mask image, got shape {m.shape}")
+    levels = np.unique(m)
+    if levels.size > 2:
+        raise InputError(
+            f"{source}: expected a binary mask (2 levels), got {levels.size} levels "
+            f"({', '.join(str(v) for v in levels[:5])}{', ...' if levels.size > 5 else ''})"
+        )
+    if levels.size < 2 or levels[0] != 0:
+        raise InputError(
+            f"{source}: expected a binary mask with background 0 and seam pixels, got only "
+            f"the level{'s' if levels.size > 1 else ''} {', '.join(str(v) for v in levels)}"
+        )
+    return (m != 0).astype(np.uint8)
+
+
+def blobs(binary: NDArray[np.uint8]) -> tuple[NDArray[np.int32], list[Blob]]:
+    """Connected components (8-connected) with their size and shape."""
+    n, labels, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=8)
+    h_img, w_img = binary.shape
+    out: list[Blob] = []
+    for label in range(1, n):
+        x, y, w, h, area = (int(v) for v in stats[label])
+        if area >= 3:
+            ys, xs = np.nonzero(labels[y : y + h, x : x + w] == label)
+            pts = np.stack([xs + x, ys + y], axis=1).astype(np.float32)
+            (_, _), (rw, rh), _ = cv2.minAreaRect(pts)
+            length = float(max(rw, rh)) + 1.0  # pixel centres -> pixel extents
+        else:
+            length = float(max(w, h))
+        touches = x == 0 or y == 0 or x + w == w_img or y + h == h_img
+        out.append(
+            Blob(
+                label=label,
+                area_px=area,
+                bbox=(x, y, w, h),
+                centroid_px=(float(centroids[label][0]), float(centroids[label][1])),
+                length_px=length,
+                width_px=area / max(length, 1.0),
+                touches_border=touches,
+            )
+        )
+    return labels, out
+
+
+def fill_holes(component: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], int]:
+    """Fill the holes of one component; returns the filled 0/1 image and the hole count."""
+    contours, hierarchy = cv2.findContours(component, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hierarchy is None:
+        return component, 0
+    holes = int(np.sum(hierarchy[0][:, 3] >= 0))
+    if holes == 0:
+        return component, 0
+    filled = np.zeros_like(component)
+    outer = [c for c, h in zip(contours, hierarchy[0], strict=True) if h[3] < 0]
+    cv2.drawContours(filled, outer, -1, 1, thickness=cv2.FILLED)
+    return filled, holes
+
+
+@dataclass(frozen=True)
+class Outline:
+    """A closed sub-pixel outline (n, 2) [u, v], counter-clockwise, first point not repeated.
+
+    ``on_border[i]`` marks points on the image's edge: there the image cut the strip, the
+    outline is not the strip's edge.
+    """
+
+    points: Array
+    on_border: NDArray[np.bool_]
+
+
+def outline(component: NDArray[np.uint8], sigma: float = 0.7) -> Outline:
+    """Sub-pixel outer outline of a hole-free 0/1 component image.
+
+    The component is cropped to its bounding box with a margin and padded, so a blob the image
+    border cuts still gets a closed outline: it runs along the image edge (u = -0.5 or W - 0.5,
+    v likewise), which is where the cut is.
+    """
+    from skimage.measure import find_contours
+
+    h_img, w_img = component.shape
+    ys, xs = np.nonzero(component)
+    pad = 4
+    x0, x1 = int(xs.min()) - pad, int(xs.max()) + pad + 1
+    y0, y1 = int(ys.min()) - pad, int(ys.max()) + pad + 1
+    sx0, sy0 = max(x0, 0), max(y0, 0)
+    sx1, sy1 = min(x1, w_img), min(y1, h_img)
+    sub = component[sy0:sy1, sx0:sx1].astype(np.float32)
+    if sigma > 0:
+        # Replicating the edge lets a strip the image cuts run on straight past the border,
+        # so the smoothing does not round the cut; inside the image the margin is background.
+        sub = cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    field = np.zeros((y1 - y0, x1 - x0), np.float32)
+    field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
+    # Outside the image the field is 0; the 0.5 level then crosses halfway between the last
+    # image pixel and the first outside one: exactly the image edge.
+    contours = find_contours(field, 0.5)
+    if not contours:
+        raise InputError("mask: no outline found in the seam component")
+    rc = max(contours, key=len)
+    pts = np.stack([rc[:, 1] + x0, rc[:, 0] + y0], axis=1)
+    if np.allclose(pts[0], pts[-1]):
+        pts = pts[:-1]
+    # counter-clockwise in (u, v) with v down means negative shoelace area; make it consistent
+    area = 0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
+    if area < 0:
+        pts = pts[::-1]
+    # Where the cut meets the strip's edges the smoothing rounds the corner, so the outline
+    # leaves the edge line gradually: count a point as "on the border" within a pixel of it.
+    near = 1.0
+    on_border = (
+        (pts[:, 0] < -0.5 + near)
+        | (pts[:, 0] > w_img - 0.5 - near)
+        | (pts[:, 1] < -0.5 + near)
+        | (pts[:, 1] > h_img - 0.5 - near)
+    )
+    return Outline(points=np.ascontiguousarray(pts), on_border=on_border)

@@ -1,0 +1,493 @@
+"""The seam's centerline from its mask, and back-projection of it into the robot base frame.
+
+Method (Module 3 of the window-cleaning method, made exact and fast):
+
+1. Check the mask is binary; take its connected components; the seam is the largest elongated
+   one (others are reported); fill its holes.
+2. Sub-pixel outline (``seam_contour.outline``): marching squares at 0.5 on the lightly
+   smoothed mask, so the outline lies between pixels, on the strip's true edge.
+3. Ends: the outline's farthest pair (convex hull + rotating calipers, ``seam_ends``) splits it
+   into the strip's two sides.
+4. First centerline: the two sides resampled to the same number of points by arc length and
+   paired index by index (the original greedy midpoint walk, with the pairing made fair).
+5. Refinement: arc-length pairing is biased on curves (the outer side is longer), so each side
+   is instead paired *across the strip*: every outline point is projected onto the current
+   smooth centerline (its foot gives a station ``s``, its signed distance an offset ``d``);
+   per station the two sides' offsets are averaged and the centerline moved by that mean along
+   its normal. Two or three rounds converge to well under a tenth of a pixel.
+   Points on the image border (a cut, not an edge) and on the end caps (their outline runs
+   across the strip) are left out of the pairing.
+6. Ends: the centerline is extended along its end tangent to where it meets the outline, so
+   it runs tip to tip (for a strip the image cuts: to the image edge).
+7. Where the strip is broken into collinear pieces the pieces are joined, end to end, when the
+   gap is short and the pieces line up.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.ndimage import gaussian_filter1d
+from scipy.spatial import cKDTree
+
+from app.errors import InputError, NothingFoundError
+from app.vision.seam_contour import Blob, Outline, binarize, blobs, fill_holes, outline
+from app.vision.seam_ends import farthest_pair
+
+Array = NDArray[np.float64]
+
+_COS_SIDE = np.cos(np.deg2rad(50.0))  # outline points steeper than this to the path: end cap
+
+
+@dataclass(frozen=True)
+class PathOptions:
+    """Tuning of the centerline extraction (pixels)."""
+
+    spacing_px: float = 1.0  # output and working resolution along the path
+    min_area_px: int = 60  # smaller blobs are noise, not a seam
+    min_length_px: float = 20.0  # shorter than this is not a seam to clean
+    min_elongation: float = 2.5  # length / mean width: a seam is a strip
+    outline_sigma_px: float = 0.7  # smoothing before marching squares
+    offset_sigma_px: float = 2.5  # smoothing of the centre offset along the path
+    iterations: int = 3  # rounds of cross-strip re-pairing
+    join_gap_px: float = 40.0  # longest break between pieces of one seam that is bridged
+    join_angle_deg: float = 25.0  # pieces must line up to within this
+
+
+@dataclass(frozen=True)
+class SeamPath:
+    """An ordered centerline in pixels ([u, v], pixel centres at integers)."""
+
+    centerline_px: Array  # (N, 2), end to end, ``spacing_px`` apart
+    length_px: float
+    width_px: float  # median strip width
+    touches_border: bool  # the image cuts the seam: one end is the image edge
+    holes_filled: int
+    pieces: int  # components joined into this seam (1 unless the seam has breaks)
+    blobs_ignored: list[dict[str, Any]] = field(default_factory=list)
+    ms: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "centerline_px": np.round(self.centerline_px, 3).tolist(),
+            "length_px": round(self.length_px, 3),
+            "ms": round(self.ms, 3),
+            "width_px": round(self.width_px, 3),
+            "touches_border": self.touches_border,
+            "pieces": self.pieces,
+            "holes_filled": self.holes_filled,
+            "blobs_ignored": self.blobs_ignored,
+        }
+
+
+# --- polyline helpers --------------------------------------------------------------------
+
+
+def arc_length(poly: Array) -> Array:
+    """Cumulative arc length (n,) of a polyline (n, 2)."""
+    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
+    return np.concatenate([[0.0], np.cumsum(seg)])
+
+
+def resample(poly: Array, spacing: float | None = None, count: int | None = None) -> Array:
+    """Resample a polyline uniformly by arc length, ends kept."""
+    s = arc_length(poly)
+    if s[-1] <= 0:
+        return poly[:1].copy()
+    n = count if count is not None else max(2, int(round(s[-1] / float(spacing or 1.0))) + 1)
+    t = np.linspace(0.0, s[-1], n)
+    return np.stack([np.interp(t, s, poly[:, 0]), np.interp(t, s, poly[:, 1])], axis=1)
+
+
+def _frames(poly: Array) -> tuple[Array, Array]:
+    tangent = np.gradient(poly, axis=0)
+    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
+    return tangent, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+
+
+def _fill_gaps(values: Array, have: NDArray[np.bool_]) -> tuple[Array, int, int]:
+    """Linear interpolation over empty bins between the first and last filled one."""
+    idx = np.flatnonzero(have)
+    if idx.size == 0:
+        return values, 0, -1
+    out = values.copy()
+    k = np.arange(idx[0], idx[-1] + 1)
+    out[k] = np.interp(k, idx, values[idx])
+    return out, int(idx[0]), int(idx[-1])
+
+
+# --- one strip -----------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Strip:
+    centerline: Array
+    width: float
+    tips: tuple[bool, bool]  # whether each end was found on the outline (not guessed)
+
+
+def _sides(ol: Outline) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """Split the outline at its farthest pair; both sides run from tip A to tip B.
+
+    Returns the two sides and a per-outline-point side label (True: first side).
+    """
+    pts = ol.points
+    n = len(pts)
+    i, j, _ = farthest_pair(pts)
+    if i > j:
+        i, j = j, i
+    first = pts[i : j + 1]
+    second = np.concatenate([pts[j:], pts[: i + 1]])[::-1]
+    label = np.zeros(n, bool)
+    label[i : j + 1] = True
+    return first, second, label
+
+
+def _refine(
+    spine: Array,
+    ol: Outline,
+    outline_tangent: Array,
+    label: NDArray[np.bool_],
+    opts: PathOptions,
+) -> tuple[Array, Array]:
+    """One round of cross-strip pairing. Returns the new centerline and per-station widths."""
+    h = opts.spacing_px
+    s_spine = arc_length(spine)
+    tangent, normal = _frames(spine)
+    _, k = cKDTree(spine).query(ol.points)
+    rel = ol.points - spine[k]
+    s = s_spine[k] + np.einsum("ij,ij->i", rel, tangent[k])
+    d = np.einsum("ij,ij->i", rel, normal[k])
+    along = np.abs(np.einsum("ij,ij->i", outline_tangent, tangent[k])) > _COS_SIDE
+    use = along & ~ol.on_border
+    n_st = len(spine)
+    station = np.rint(s / h).astype(np.int64)
+    inside = (station >= 0) & (station < n_st)
+    offsets = []
+    spans = []
+    for side in (label, ~label):
+        sel = use & side & inside
+        total = np.bincount(station[sel], weights=d[sel], minlength=n_st)
+        count = np.bincount(station[sel], minlength=n_st)
+        mean = np.divide(total, count, out=np.zeros(n_st), where=count > 0)
+        filled, lo, hi = _fill_gaps(mean, count > 0)
+        offsets.append(filled)
+        spans.append((lo, hi))
+    lo = max(spans[0][0], spans[1][0])
+    hi = min(spans[0][1], spans[1][1])
+    if hi - lo < 2:
+        raise NothingFoundError("mask: the seam blob has no two parallel sides (not a strip)")
+    d1, d2 = offsets[0][lo : hi + 1], offsets[1][lo : hi + 1]
+    width = np.abs(d1 - d2)
+    # Judge bulges against a reference that cannot follow them: the spine smoothed over a
+    # few strip widths. (The spine itself may have been pulled towards a bulge, and then the
+    # bulge looks like the strip widening on both sides.)
+    seg = spine[lo : hi + 1]
+    sigma_ref = max(20.0, 3.0 * float(np.median(width))) / h
+    ref = np.stack([gaussian_filter1d(seg[:, i], sigma_ref, mode="nearest") for i in (0, 1)], 1)
+    delta = np.einsum("ij,ij->i", seg - ref, normal[lo : hi + 1])
+    mid = _robust_mid(d1 + delta, d2 + delta, width, opts) - delta
+    mid = gaussian_filter1d(mid, opts.offset_sigma_px / h, mode="nearest")
+    new = spine[lo : hi + 1] + normal[lo : hi + 1] * mid[:, None]
+    return new, width
+
+
+def _smooth_where(values: Array, weight: Array, sigma: float) -> Array:
+    """Gaussian smoothing of ``values`` using only stations of non-zero ``weight``
+    (normalised convolution): it bridges the left-out stations from both sides."""
+    den = gaussian_filter1d(weight, sigma, mode="constant")
+    num = gaussian_filter1d(weight * values, sigma, mode="constant")
+    out: Array = num / np.maximum(den, 1e-9)
+    return out
+
+
+def _robust_mid(d1: Array, d2: Array, width: Array, opts: PathOptions) -> Array:
+    """Mean of the two sides' offsets, robust to a bulge on one side (squeeze-out, a blob
+    stuck to the strip).
+
+    A bulge shows as width standing out above the strip's smooth width trend. Which side
+    bulges: relative to its own trend (bridged across the bulge), the bulging side moves
+    out and the other does not (or moves in, when the centerline has been pulled towards
+    the bulge), whereas a strip that merely widens moves both sides out alike. On a bulge
+    the centre is taken from the calm side, half the bridged width in.
+    """
+    mid = (d1 + d2) / 2
+    n = len(width)
+    if n < 8:
+        return mid
+    sign = 1.0 if float(np.median(d1 - d2)) >= 0 else -1.0
+    a1, a2 = sign * d1, -sign * d2  # outward distances of the two sides
+    w_med = float(np.median(width))
+    sigma = max(6.0, 1.5 * w_med) / opts.spacing_px
+    tol = max(0.8, 0.1 * w_med)
+    keep = np.ones(n)
+    w_trend = width
+    for _ in range(4):
+        w_trend = _smooth_where(width, keep, sigma)
+        keep = (width - w_trend < tol).astype(np.float64)
+    bulge = np.convolve(1.0 - keep, np.ones(5), mode="same") > 0
+    if not np.any(bulge) or np.all(bulge):
+        return mid
+    calm = (~bulge).astype(np.float64)
+    w_bridge = _smooth_where(width, calm, sigma)
+    ex1 = a1 - _smooth_where(a1, calm, sigma)
+    ex2 = a2 - _smooth_where(a2, calm, sigma)
+    out = mid.copy()
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], bulge.astype(np.int8), [0]])))
+    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
+        excess = float(np.mean(width[i0:i1] - w_bridge[i0:i1]))
+        asym = float(np.mean(ex1[i0:i1] - ex2[i0:i1]))
+        if excess <= 0 or abs(asym) < 0.5 * excess:
+            continue  # both sides out alike: the strip widens, the mean is right
+        if asym > 0:  # side 1 bulges: centre from side 2
+            out[i0:i1] = d2[i0:i1] + sign * w_bridge[i0:i1] / 2
+        else:
+            out[i0:i1] = d1[i0:i1] - sign * w_bridge[i0:i1] / 2
+    return out
+
+
+def _ray_hit(origin: Array, direction: Array, poly: Array, max_t: float) -> Array | None:
+    """First point where a ray meets the closed polygon ``poly``, within ``max_t``."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    e = b - a
+    w = a - origin
+    den = direction[0] * e[:, 1] - direction[1] * e[:, 0]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
+        u = (w[:, 0] * direction[1] - w[:, 1] * direction[0]) / den
+    ok = np.isfinite(t) & (t > 0) & (t <= max_t) & (u >= 0) & (u <= 1)
+    if not np.any(ok):
+        return None
+    out: Array = origin + direction * float(np.min(t[ok]))
+    return out
+
+
+def _extend_to_outline(line: Array, ol: Outline, width: float) -> tuple[Array, tuple[bool, bool]]:
+    """Extend both ends along their tangent to the outline (the strip's tip)."""
+    reach = max(3.0 * width, 12.0)
+    look = min(len(line) - 1, 6)
+    hits = []
+    for end, prev in ((line[0], line[look]), (line[-1], line[-1 - look])):
+        direction = end - prev
+        direction /= max(float(np.linalg.norm(direction)), 1e-12)
+        hits.append(_ray_hit(end, direction, ol.points, reach))
+    parts = []
+    if hits[0] is not None:
+        parts.append(hits[0][None])
+    parts.append(line)
+    if hits[1] is not None:
+        parts.append(hits[1][None])
+    return np.concatenate(parts), (hits[0] is not None, hits[1] is not None)
+
+
+def _trim(line: Array, length: float) -> Array:
+    s = arc_length(line)
+    if s[-1] <= 2.5 * length:
+        return line
+    keep = (s >= length) & (s <= s[-1] - length)
+    return line[keep]
+
+
+def _extend_straight(line: Array, length: float, spacing: float) -> Array:
+    """Prolong both ends along their tangent by ``length``."""
+    look = min(len(line) - 1, int(round(5.0 / spacing)) or 1)
+    steps = np.arange(1, int(np.ceil(length / spacing)) + 1)[:, None] * spacing
+    head_dir = line[0] - line[look]
+    head_dir /= max(float(np.linalg.norm(head_dir)), 1e-12)
+    tail_dir = line[-1] - line[-1 - look]
+    tail_dir /= max(float(np.linalg.norm(tail_dir)), 1e-12)
+    head = line[0] + steps[::-1] * head_dir
+    tail = line[-1] + steps * tail_dir
+    return np.concatenate([head, line, tail])
+
+
+def strip_centerline(ol: Outline, opts: PathOptions) -> _Strip:
+    """Centerline of one strip-shaped outline, tip to tip."""
+    h = opts.spacing_px
+    first, second, label = _sides(ol)
+    count = max(8, int(round(max(arc_length(first)[-1], arc_length(second)[-1]) / h)))
+    spine = (resample(first, count=count) + resample(second, count=count)) / 2
+    spine = resample(spine, h)
+    if len(spine) < 4:
+        raise NothingFoundError("mask: the seam blob is too short to have a centerline")
+    spine = np.stack([gaussian_filter1d(spine[:, i], 3.0 / h, mode="nearest") for i in (0, 1)], 1)
+    t = np.roll(ol.points, -1, axis=0) - np.roll(ol.points, 1, axis=0)
+    outline_tangent = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    # The first spine is poor near the ends (there one side takes in the end cap): cut it
+    # back by about a width, and let each round extend it straight again so that the cross-
+    # strip pairing decides how far the two sides run parallel.
+    w_est = float(np.median(np.abs(resample(first, count=count) - resample(second, count=count))))
+    w_est = max(w_est, 3.0)
+    spine = _trim(spine, w_est)
+    width = np.array([w_est])
+    for _ in range(opts.iterations):
+        grown = _extend_straight(resample(spine, h), 1.5 * float(np.median(width)) + 2.0, h)
+        spine, width = _refine(grown, ol, outline_tangent, label, opts)
+    med_width = float(np.median(width))
+    line, tips = _extend_to_outline(spine, ol, med_width)
+    return _Strip(centerline=resample(line, h), width=med_width, tips=tips)
+
+
+# --- several pieces ------------------------------------------------------------------------
+
+
+def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int]:
+    """Join the first (main) piece with pieces that continue it across short breaks."""
+    line = pieces[0].centerline
+    rest = list(pieces[1:])
+    joined = 1
+    cos_max = np.cos(np.deg2rad(opts.join_angle_deg))
+    while rest:
+        best: tuple[float, int, Array] | None = None
+        for idx, other in enumerate(rest):
+            for at_end in (False, True):
+                end = line[-1] if at_end else line[0]
+                out_dir = end - (line[-6] if at_end else line[5])
+                out_dir /= max(float(np.linalg.norm(out_dir)), 1e-12)
+                for flip in (False, True):
+                    cand = other.centerline[::-1] if flip else other.centerline
+                    start = cand[0]
+                    gap = start - end
+                    dist = float(np.linalg.norm(gap))
+                    if dist > opts.join_gap_px or dist < 1e-9:
+                        continue
+                    cand_dir = cand[5] - cand[0] if len(cand) > 5 else cand[-1] - cand[0]
+                    cand_dir /= max(float(np.linalg.norm(cand_dir)), 1e-12)
+                    lateral = abs(float(gap[0] * out_dir[1] - gap[1] * out_dir[0]))
+                    if (
+                        float(np.dot(gap / dist, out_dir)) < cos_max
+                        or float(np.dot(cand_dir, out_dir)) < cos_max
+                        or lateral > max(pieces[0].width, 4.0)
+                    ):
+                        continue
+                    if best is None or dist < best[0]:
+                        merged = (
+                            np.concatenate([line, cand])
+                            if at_end
+                            else np.concatenate([cand[::-1], line])
+                        )
+                        best = (dist, idx, merged)
+        if best is None:
+            break
+        line = best[2]
+        rest.pop(best[1])
+        joined += 1
+    return resample(line, opts.spacing_px), joined
+
+
+def _component_outline(labels: NDArray[np.int32], blob: Blob) -> tuple[Outline, int]:
+    comp = (labels == blob.label).astype(np.uint8)
+    comp, holes = fill_holes(comp)
+    return outline(comp, 0.7), holes
+
+
+def centerline_from_mask(
+    mask: ArrayLike, *, source: str = "mask", options: PathOptions | None = None
+) -> SeamPath:
+    """The seam's ordered centerline in a binary mask (non-zero = seam).
+
+    Raises InputError for a mask that is not binary (or has one level only) and
+    NothingFoundError when no blob is large and elongated enough to be a seam. The path runs
+    from the end nearer the top of the image (smaller v) to the other.
+    """
+    start = time.perf_counter()
+    opts = options or PathOptions()
+    binary = binarize(np.asarray(mask), source)
+    labels, found = blobs(binary)
+    ignored: list[dict[str, Any]] = []
+    seams: list[Blob] = []
+    for b in found:
+        if b.area_px < opts.min_area_px:
+            ignored.append(b.summary("too small"))
+        elif b.length_px < opts.min_length_px or b.elongation < opts.min_elongation:
+            ignored.append(b.summary("not elongated"))
+        else:
+            seams.append(b)
+    if not seams:
+        largest = max(found, key=lambda b: b.area_px)
+        raise NothingFoundError(
+            f"{source}: no seam: the largest blob is {largest.area_px} px, "
+            f"{largest.length_px:.0f} px long, elongation {largest.elongation:.1f} (a seam "
+            f"needs >= {opts.min_area_px} px, >= {opts.min_length_px:.0f} px long, "
+            f"elongation >= {opts.min_elongation})"
+        )
+    seams.sort(key=lambda b: b.area_px, reverse=True)
+    strips: list[_Strip] = []
+    holes_total = 0
+    used: list[Blob] = []
+    for b in seams:
+        ol, holes = _component_outline(labels, b)
+        try:
+            strip = strip_centerline(ol, opts)
+        except NothingFoundError:
+            if not strips:
+                raise
+            ignored.append(b.summary("not a strip"))
+            continue
+        strips.append(strip)
+        used.append(b)
+        holes_total += holes
+    line, pieces = _join(strips, opts) if len(strips) > 1 else (strips[0].centerline, 1)
+    # pieces not joined to the main one are other seams or clutter: report them
+    if pieces < len(strips):
+        kept = {id(s) for s in strips}  # the join does not say which; report by arc cover
+        del kept
+        covered = line
+        for b, st in zip(used[1:], strips[1:], strict=True):
+            d = np.min(np.linalg.norm(covered[None, :, :] - st.centerline[::10, None, :], axis=2))
+            if d > 1.0:
+                ignored.append(b.summary("another elongated blob, not in line with the seam"))
+    if line[0, 1] > line[-1, 1] or (line[0, 1] == line[-1, 1] and line[0, 0] > line[-1, 0]):
+        line = line[::-1].copy()
+    length = float(arc_length(line)[-1])
+    if length < opts.min_length_px:
+        raise NothingFoundError(f"{source}: no seam: the centerline is only {length:.1f} px long")
+    if not _is_simple(line):
+        raise InputError(f"{source}: expected one seam strip, got a blob whose centerline crosses")
+    touches = any(b.touches_border for b in used[:pieces])
+    return SeamPath(
+        centerline_px=line,
+        length_px=length,
+        width_px=float(np.median([s.width for s in strips[:pieces]])),
+        touches_border=bool(touches),
+        holes_filled=holes_total,
+        pieces=pieces,
+        blobs_ignored=ignored,
+        ms=(time.perf_counter() - start) * 1e3,
+    )
+
+
+def _is_simple(line: Array) -> bool:
+    from shapely.geometry import LineString
+
+    return bool(LineString(line).is_simple)
+
+
+def centerline_to_base(
+    centerline_px: ArrayLike,
+    camera: Any,
+    base_from_flange: ArrayLike,
+    plane_z: float,
+) -> Array:
+    """Pixels of the wrist camera's image onto the plane z = ``plane_z`` in the base frame.
+
+    ``camera`` is a calibration.camera.CameraModel with ``flange_from_camera`` set (the
+    hand-eye result); ``base_from_flange`` the flange pose when the image was taken. Pixels
+    are the distorted (as recorded) image's: the camera model undistorts them. Returns (N, 3).
+    """
+    from calibration.camera import back_project_to_plane
+
+    uv = np.asarray(centerline_px, dtype=np.float64).reshape(-1, 2)
+    if camera.flange_from_camera is None:
+        raise InputError(f"camera '{camera.name}': expected flange_from_camera (a wrist camera)")
+    T = np.asarray(base_from_flange, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise InputError(f"base_from_flange: expected a finite 4x4 transform, got {T.shape}")
+    world_from_camera = T @ camera.flange_from_camera
+    out: Array = back_project_to_plane(camera, uv, world_from_camera, plane_z)
+    return out

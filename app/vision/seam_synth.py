@@ -1,0 +1,273 @@
+"""Synthetic seam masks with exact analytic centerlines, for tests and the path benchmark.
+
+A seam is a curve ``c(x) = p0 + x*u + y(x)*n`` (a straight base line of direction ``u`` bowed
+by a parabola and made wavy by a sine) with a width ``w(x)`` that varies along it. The strip is
+the region within ``w/2`` of the curve, measured along the curve's normal; its ends taper as a
+half ellipse so the strip's tip is the curve's end point (the truth runs tip to tip). Extras:
+a squeeze-out bulge on one side near one end, a break (a gap in the strip, the truth runs
+through it), loose blobs, and placements that leave the image so the border cuts the strip.
+
+Rendering is by area coverage: the polygon is filled on a grid ``supersample`` times finer,
+averaged back to pixels (cv2.INTER_AREA) and thresholded at 0.5, as a camera's mask would be.
+Pixel coordinates follow calibration.camera: the centre of the top-left pixel is (0, 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SynthSeam:
+    """One rendered mask and its truth."""
+
+    mask: NDArray[np.uint8]  # (H, W), 0 or 255
+    centerline_px: Array  # (M, 2) [u, v], tip to tip, clipped to the image, 0.25 px spacing
+    width_px: Array  # (M,) strip width at each truth point
+    params: dict[str, float | bool] = field(default_factory=dict)
+
+
+def _curve(
+    length: float, bow: float, amp: float, wavelength: float, phase: float, step: float = 0.25
+) -> tuple[Array, Array]:
+    """Samples x along the base line and the lateral offset y(x)."""
+    x = np.arange(0.0, length + step / 2, step)
+    y = bow * 4.0 * x * (length - x) / length**2 + amp * np.sin(2 * np.pi * x / wavelength + phase)
+    return x, y
+
+
+def _normals(points: Array) -> tuple[Array, Array]:
+    tangent = np.gradient(points, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    return tangent, normal
+
+
+def _fill(canvas: NDArray[np.uint8], polygon: Array, scale: int) -> None:
+    """Fill a polygon given in pixel coordinates on a canvas ``scale`` times finer.
+
+    skimage.draw.polygon sets exactly the fine pixels whose centres lie inside (cv2.fillPoly
+    also sets every pixel the outline touches, which widens a strip by one fine pixel).
+    """
+    from skimage.draw import polygon as fill_polygon
+
+    fine = (polygon + 0.5) * scale - 0.5
+    rows, cols = fill_polygon(fine[:, 1], fine[:, 0], shape=canvas.shape)
+    canvas[rows, cols] = 255
+
+
+def render_strip(
+    size: tuple[int, int],
+    centerline: Array,
+    width: Array,
+    *,
+    supersample: int = 6,
+    extra_polygons: list[Array] | None = None,
+    gaps: list[tuple[int, int]] | None = None,
+) -> NDArray[np.uint8]:
+    """Render a strip of per-point ``width`` around ``centerline`` (M, 2) as a binary mask.
+
+    ``gaps`` lists index ranges [i0, i1) of the centerline left empty (breaks).
+    """
+    w_img, h_img = size
+    canvas = np.zeros((h_img * supersample, w_img * supersample), np.uint8)
+    _, normal = _normals(centerline)
+    keep = np.ones(len(centerline), bool)
+    for i0, i1 in gaps or []:
+        keep[i0:i1] = False
+    # Fill in runs of overlapping quads so a sharply varying width never self-intersects.
+    runs = np.flatnonzero(np.diff(np.concatenate([[0], keep.astype(int), [0]])))
+    for start, stop in zip(runs[::2], runs[1::2], strict=True):
+        c = centerline[start:stop]
+        h = (width[start:stop] / 2)[:, None] * normal[start:stop]
+        left, right = c + h, c - h
+        for j in range(0, len(c) - 1, 8):
+            k = min(j + 9, len(c))
+            quad = np.concatenate([left[j:k], right[j:k][::-1]])
+            _fill(canvas, quad, supersample)
+    for poly in extra_polygons or []:
+        _fill(canvas, poly, supersample)
+    cover = cv2.resize(canvas, (w_img, h_img), interpolation=cv2.INTER_AREA)
+    return np.where(cover > 127.5, 255, 0).astype(np.uint8)
+
+
+def _taper(x: Array, length: float, width: Array) -> Array:
+    """Half-ellipse end caps: full width ``w/2`` from each end, zero at the tip."""
+    half = width / 2
+    dist = np.minimum(x, length - x)
+    ratio = np.clip(1.0 - dist / np.maximum(half, 1e-9), 0.0, 1.0)
+    out: Array = width * np.sqrt(1.0 - ratio**2)
+    return out
+
+
+def _ellipse(center: Array, axes: tuple[float, float], angle: float, n: int = 48) -> Array:
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    local = np.stack([axes[0] * np.cos(t), axes[1] * np.sin(t)], axis=1)
+    c, s = np.cos(angle), np.sin(angle)
+    out: Array = local @ np.array([[c, s], [-s, c]]) + center
+    return out
+
+
+def _clip_to_image(points: Array, width: Array, size: tuple[int, int]) -> tuple[Array, Array]:
+    """The part of the truth inside the image rectangle [-0.5, W-0.5] x [-0.5, H-0.5]."""
+    w_img, h_img = size
+    inside = (
+        (points[:, 0] >= -0.5)
+        & (points[:, 0] <= w_img - 0.5)
+        & (points[:, 1] >= -0.5)
+        & (points[:, 1] <= h_img - 0.5)
+    )
+    idx = np.flatnonzero(inside)
+    if idx.size == 0:
+        return points[:0], width[:0]
+    # the longest inside run (a curve can leave and re-enter; ours do not, but be safe)
+    splits = np.flatnonzero(np.diff(idx) > 1)
+    runs = np.split(idx, splits + 1)
+    best = max(runs, key=len)
+    return points[best], width[best]
+
+
+def random_seam(
+    rng: np.random.Generator,
+    size: tuple[int, int] = (640, 480),
+    *,
+    squeeze_out: bool | None = None,
+    breaks: bool | None = None,
+    blobs: int | None = None,
+    cut_by_border: bool | None = None,
+    supersample: int = 6,
+) -> SynthSeam:
+    """A random seam mask: curved, wavy, any angle, width 7-20 px, with optional extras.
+
+    Extras left ``None`` are drawn at random (each in about a quarter of the masks).
+    """
+    w_img, h_img = size
+    squeeze_out = bool(rng.random() < 0.25) if squeeze_out is None else squeeze_out
+    breaks = bool(rng.random() < 0.15) if breaks is None else breaks
+    blobs = int(rng.integers(0, 3)) if blobs is None and rng.random() < 0.3 else (blobs or 0)
+    cut_by_border = bool(rng.random() < 0.2) if cut_by_border is None else cut_by_border
+
+    length = float(rng.uniform(160, 420))
+    angle = float(rng.uniform(-np.pi, np.pi))
+    bow = float(rng.uniform(-0.12, 0.12) * length)
+    amp = float(rng.uniform(0.0, 2.0))
+    wavelength = float(rng.uniform(60, 200))
+    x, y = _curve(length, bow, amp, wavelength, float(rng.uniform(0, 2 * np.pi)))
+    u = np.array([np.cos(angle), np.sin(angle)])
+    n = np.array([-u[1], u[0]])
+    local = x[:, None] * u + y[:, None] * n
+    centre = np.array([w_img / 2, h_img / 2]) + rng.uniform(-40, 40, 2)
+    if cut_by_border:
+        # push the seam's middle towards the border along its direction so one end leaves
+        centre = centre + u * float(rng.uniform(0.45, 0.7)) * max(w_img, h_img) * 0.5
+    points = local - local.mean(axis=0) + centre
+
+    w0 = float(rng.uniform(7.5, 18.0))
+    w_var = float(rng.uniform(0.0, min(2.5, (20 - w0), (w0 - 7))))
+    width = w0 + w_var * np.sin(2 * np.pi * x / float(rng.uniform(80, 300)) + rng.uniform(0, 6))
+    width = np.clip(width, 7.0, 20.0)
+    width_shape = _taper(x, length, width)
+
+    extra: list[Array] = []
+    if squeeze_out:
+        # a bulge on one side, near one end (flash squeezed out past the strip)
+        at_start = rng.random() < 0.5
+        s_pos = float(rng.uniform(0.08, 0.2)) * length
+        s_pos = s_pos if at_start else length - s_pos
+        i = int(np.clip(np.searchsorted(x, s_pos), 1, len(x) - 2))
+        tangent, normal = _normals(points)
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        height = float(rng.uniform(2.5, 6.0))
+        half_len = float(rng.uniform(8, 16))
+        c = points[i] + side * normal[i] * (width[i] / 2)
+        ang = np.arctan2(tangent[i, 1], tangent[i, 0])
+        extra.append(_ellipse(c, (half_len, height), ang))
+    gaps: list[tuple[int, int]] = []
+    if breaks:
+        gap = float(rng.uniform(4, 14))
+        s_pos = float(rng.uniform(0.3, 0.7)) * length
+        i0, i1 = np.searchsorted(x, [s_pos, s_pos + gap])
+        gaps.append((int(i0), int(i1)))
+    for _ in range(blobs):
+        for _try in range(20):
+            c = rng.uniform([20, 20], [w_img - 20, h_img - 20])
+            if np.min(np.linalg.norm(points - c, axis=1)) > 40:
+                break
+        a, b = float(rng.uniform(3, 9)), float(rng.uniform(3, 9))
+        extra.append(_ellipse(c, (a, b), float(rng.uniform(0, np.pi))))
+
+    mask = render_strip(
+        size, points, width_shape, supersample=supersample, extra_polygons=extra, gaps=gaps
+    )
+    truth, truth_w = _clip_to_image(points, width_shape, size)
+    params: dict[str, float | bool] = {
+        "length": length,
+        "angle": angle,
+        "bow": bow,
+        "amp": amp,
+        "width": w0,
+        "squeeze_out": squeeze_out,
+        "breaks": breaks,
+        "blobs": float(blobs),
+        "cut_by_border": cut_by_border,
+    }
+    return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params=params)
+
+
+def straight_seam(
+    p0: tuple[float, float],
+    p1: tuple[float, float],
+    width: float,
+    size: tuple[int, int] = (640, 480),
+    supersample: int = 6,
+) -> SynthSeam:
+    """A straight strip from ``p0`` to ``p1`` (tips) of constant width, for golden tests."""
+    a, b = np.asarray(p0, float), np.asarray(p1, float)
+    length = float(np.linalg.norm(b - a))
+    x = np.arange(0.0, length + 0.125, 0.25)
+    points = a + (x / length)[:, None] * (b - a)
+    w = _taper(x, length, np.full(len(x), float(width)))
+    mask = render_strip(size, points, w, supersample=supersample)
+    truth, truth_w = _clip_to_image(points, w, size)
+    return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params={"width": width})
+
+
+def centerline_errors(path_px: Array, truth_px: Array, middle: float = 0.9) -> dict[str, float]:
+    """Distances of the truth's middle ``middle`` fraction (by arc length) to the path.
+
+    Returns mean, p95 and max of those distances in px, and the endpoint error: the larger of
+    the two distances between the path's ends and the truth's ends (matched either way round).
+    """
+    seg = np.linalg.norm(np.diff(truth_px, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    lo, hi = (1 - middle) / 2 * s[-1], (1 + middle) / 2 * s[-1]
+    q = truth_px[(s >= lo) & (s <= hi)]
+    d = point_to_polyline(q, path_px)
+    e1 = max(np.linalg.norm(path_px[0] - truth_px[0]), np.linalg.norm(path_px[-1] - truth_px[-1]))
+    e2 = max(np.linalg.norm(path_px[0] - truth_px[-1]), np.linalg.norm(path_px[-1] - truth_px[0]))
+    return {
+        "mean": float(d.mean()),
+        "p95": float(np.percentile(d, 95)),
+        "max": float(d.max()),
+        "endpoint": float(min(e1, e2)),
+    }
+
+
+def point_to_polyline(points: Array, polyline: Array) -> Array:
+    """Distance of each point (P, 2) to the polyline (M, 2), exact (point-to-segment)."""
+    a = polyline[:-1]
+    ab = polyline[1:] - a
+    ab2 = np.maximum((ab**2).sum(axis=1), 1e-18)
+    out = np.empty(len(points))
+    for i0 in range(0, len(points), 256):  # chunks keep memory at 256 x M
+        p = points[i0 : i0 + 256, None, :]
+        t = np.clip(((p - a) * ab).sum(axis=2) / ab2, 0.0, 1.0)
+        closest = a + t[..., None] * ab
+        out[i0 : i0 + 256] = np.sqrt(((p - closest) ** 2).sum(axis=2)).min(axis=1)
+    return out
