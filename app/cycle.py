@@ -123,7 +123,9 @@ class Station(Protocol):
 
     def plan_cleaning(self, centerline_base: NDArray[np.float64], task: CornerTask) -> Any: ...
 
-    def after_pass(self, task: CornerTask) -> None: ...
+    def after_pass(self, task: CornerTask, toolpath: Any) -> NDArray[np.float64]:
+        """Called after each cleaning pass; returns the tool-tip points that cut (base frame)."""
+        ...
 
     def truth(self, task: CornerTask, executed: list[NDArray[np.float64]]) -> dict[str, Any]: ...
 
@@ -137,7 +139,11 @@ class Reporter(Protocol):
 
 
 class CycleFaultError(Exception):
-    """A fault that stopped the run; the record says what happened."""
+    """A fault that stopped the run; ``record`` says what happened up to the fault."""
+
+    def __init__(self, message: str, record: CornerRecord) -> None:
+        super().__init__(message)
+        self.record = record
 
 
 class CleaningCycle:
@@ -177,7 +183,7 @@ class CleaningCycle:
             )
             record.timings_s["total"] = self.clock() - start
             record.truth = self.station.truth(task, executed)
-            raise CycleFaultError(record.message) from exc
+            raise CycleFaultError(record.message, record) from exc
         record.transitions.append(Transition(self.clock() - start, phase.value, record.message))
         if phase is Phase.DONE:
             record.status = "clean"
@@ -209,9 +215,9 @@ class CleaningCycle:
             record.inspections[-1]["toolpath_waypoints"] = len(ctx["toolpath"])
             return Phase.CLEAN
         if phase is Phase.CLEAN:
-            executed.append(self._clean(ctx["toolpath"]))
+            self._clean(ctx["toolpath"])
             record.passes += 1
-            self.station.after_pass(task)
+            executed.append(self.station.after_pass(task, ctx["toolpath"]))
             self._move_to_view(ctx["view_tcp_pose"])
             return Phase.INSPECT
         raise AssertionError(f"no step for {phase}")
@@ -337,7 +343,7 @@ class CleaningCycle:
             tcp_pose, self.settings.approach_speed_mps, self.settings.approach_accel_mps2
         )
 
-    def _clean(self, toolpath: Any) -> NDArray[np.float64]:
+    def _clean(self, toolpath: Any) -> None:
         """Tool on, path, tool off. The path was validated whole by ``move_path`` before any
         motion; on any fault the tool goes off and motion stops before the error propagates."""
         robot, tool = self.station.robot, self.station.tool
@@ -348,7 +354,6 @@ class CleaningCycle:
             self._safe_stop()
             raise
         tool.disable()
-        return np.asarray(toolpath.positions[toolpath.tool_on], dtype=np.float64)
 
     def _safe_stop(self) -> None:
         # Stopping must try every device even when one of them is the one that failed.

@@ -1,0 +1,175 @@
+"""Builds a station from its config: cameras, robot, tool, seam model, and (for the simulated
+station) the world they see and act on. ``Station`` is what the cleaning cycle talks to."""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.cameras.camera import Camera
+from app.cameras.opencv_camera import OpenCVCamera
+from app.cameras.replay import ReplayCamera
+from app.cameras.sim import SimCamera
+from app.cycle import CornerTask, CycleSettings
+from app.errors import InputError
+from app.station_config import (
+    CameraConfig,
+    OpenCVCameraConfig,
+    ReplayCameraConfig,
+    SimCameraConfig,
+    StationConfig,
+)
+from calibration.camera import CameraModel
+from calibration.camera_io import load_camera
+from calibration.se3 import invert, pose_to_matrix
+
+Array = NDArray[np.float64]
+
+
+def _resolve(path: Path, base_dir: Path) -> Path:
+    return path if path.is_absolute() else base_dir / path
+
+
+def _camera_model(cfg: CameraConfig, role: str, base_dir: Path) -> CameraModel:
+    if cfg.camera_file is not None:
+        model = load_camera(_resolve(cfg.camera_file, base_dir))
+    elif isinstance(cfg, SimCameraConfig):
+        from datasets.synthetic.cameras import fixed_camera, wrist_camera
+
+        model = fixed_camera() if role == "fixed" else wrist_camera()
+    else:  # the config model makes camera_file required for real cameras
+        raise InputError(f"cameras.{role}.camera_file: required")
+    mount = "base_from_camera" if role == "fixed" else "flange_from_camera"
+    if getattr(model, mount) is None:
+        raise InputError(f"cameras.{role}.camera_file: the {role} camera needs '{mount}'")
+    return model
+
+
+class Station:
+    """Implements the cycle's Station protocol for both the simulated and the real station."""
+
+    def __init__(self, config: StationConfig, config_path: Path) -> None:
+        from app.robots.robot import make_robot
+        from app.tools import make_tool
+
+        self.config = config
+        base_dir = config_path.parent.parent if config_path.parent.name == "configs" else Path.cwd()
+        self.world = None
+        if config.sim is not None:
+            from app.sim_world import SimWorld
+
+            self.world = SimWorld(config.sim.seed, config.sim.tool_radius_m, config.sim.cluttered)
+        self.robot = make_robot(config.robot)
+        self.tool = make_tool(config.tool)
+        self.tcp_from_flange = invert(pose_to_matrix(config.robot.tcp_offset))
+        self.fixed_camera = self._camera(config.cameras.fixed, "fixed", base_dir)
+        self.wrist_camera = self._camera(config.cameras.wrist, "wrist", base_dir)
+        self.segmenter = self._segmenter(base_dir)
+        self.locator = _locator
+        self._pass_mark = 0
+
+    # ------------------------------------------------------------------ building
+    def _camera(self, cfg: CameraConfig, role: str, base_dir: Path) -> Camera:
+        model = _camera_model(cfg, role, base_dir)
+        if isinstance(cfg, SimCameraConfig):
+            assert self.world is not None
+            if role == "fixed":
+                pose = lambda: model.base_from_camera  # noqa: E731
+            else:
+                pose = lambda: self.robot.state().base_from_flange @ model.flange_from_camera  # noqa: E731
+            seed = (self.config.sim.seed if self.config.sim else 0) * 2 + (role == "wrist")
+            return SimCamera(model, self.world.current_scene, pose, seed, cfg.jpeg_quality)
+        if isinstance(cfg, OpenCVCameraConfig):
+            return OpenCVCamera(model, cfg.source, cfg.timeout_s)
+        if isinstance(cfg, ReplayCameraConfig):
+            return ReplayCamera(model, _resolve(cfg.folder, base_dir), cfg.loop)
+        raise InputError(f"cameras.{role}.type: unknown camera type {cfg.type!r}")
+
+    def _segmenter(self, base_dir: Path) -> Any:
+        from models.seam.infer import SeamSegmenter
+
+        weights = _resolve(self.config.segmenter.weights, base_dir)
+        if not weights.is_file():
+            raise InputError(f"segmenter.weights: file not found: {weights}")
+        return SeamSegmenter.load(weights, device=self.config.segmenter.device)
+
+    def settings(self) -> CycleSettings:
+        c = self.config.cycle
+        return CycleSettings(
+            max_passes=c.max_passes,
+            min_locate_confidence=c.min_locate_confidence,
+            min_seam_score=c.min_seam_score,
+            view_height_m=c.view_height_m,
+            max_direction_error_rad=float(np.deg2rad(c.max_direction_error_deg)),
+            approach_speed_mps=c.approach_speed_m_s,
+        )
+
+    def tasks(self) -> Iterator[CornerTask]:
+        if self.config.sim is None:
+            for t in self.config.tasks:
+                yield CornerTask(t.frame_id, t.corner_index, t.profile_height_m, t.profile_width_m)
+            return
+        assert self.world is not None
+        for frame_id in range(self.config.sim.frames):
+            scene = self.world.load_frame(frame_id)
+            for corner in range(4):
+                yield CornerTask(frame_id, corner, scene.profile_height, scene.profile_width)
+
+    # ------------------------------------------------------------------ lifecycle
+    @contextlib.contextmanager
+    def connected(self) -> Iterator[Station]:
+        devices = [self.robot, self.tool, self.fixed_camera, self.wrist_camera]
+        opened = []
+        try:
+            for device in devices:
+                device.connect()
+                opened.append(device)
+            yield self
+        finally:
+            with contextlib.suppress(Exception):
+                self.tool.disable()
+            for device in reversed(opened):
+                with contextlib.suppress(Exception):
+                    device.disconnect()
+
+    # ------------------------------------------------------------------ cycle hooks
+    def present(self, task: CornerTask) -> None:
+        if self.world is not None:
+            self.world.present(task.frame_id, task.corner_index)
+        log = getattr(self.robot, "trajectory", None)
+        self._pass_mark = log.mark() if log is not None else 0
+
+    def plan_cleaning(self, centerline_base: Array, task: CornerTask) -> Any:
+        from app.planning.seam_plan import plan_seam_cleaning
+
+        return plan_seam_cleaning(centerline_base, self.config.cleaning)
+
+    def after_pass(self, task: CornerTask, toolpath: Any) -> Array:
+        """Tool-tip points that cut during the pass. On the sim station they come from the
+        robot's executed-trajectory log and cut the simulated flash; a real station reports
+        the planned tool-on waypoints (what the controller was told to follow)."""
+        log = getattr(self.robot, "trajectory", None)
+        if self.world is None or log is None:
+            return np.asarray(toolpath.positions[toolpath.tool_on], dtype=np.float64)
+        samples = log.since(self._pass_mark)
+        self._pass_mark = log.mark()
+        tip = samples.tcp_positions[samples.tool_on]
+        if len(tip):
+            self.world.cut(tip)
+        return tip
+
+    def truth(self, task: CornerTask, executed: list[Array]) -> dict[str, Any]:
+        if self.world is None:
+            return {}
+        return self.world.truth(task.corner_index, executed)
+
+
+def _locator(image: NDArray[np.uint8], camera: CameraModel, plane_z: float) -> Any:
+    from app.vision.corner_locator import locate_corner
+
+    return locate_corner(image, camera, plane_z)

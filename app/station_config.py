@@ -1,0 +1,123 @@
+"""The station config (``seampath run --config``): which cameras, robot, tool and models.
+
+Backends are chosen by ``type:`` through the explicit unions below; unknown keys are errors.
+The simulated station is ``configs/station_sim.yaml``; the real one's template is
+``configs/station_ur5e.yaml``.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import Field, model_validator
+
+from app.config import Config
+from app.robots.config import RobotConfig
+from app.tools.config import ToolConfig
+
+
+class SimCameraConfig(Config):
+    """A camera rendered from the scene model. Without ``camera_file`` the station's nominal
+    camera (datasets.synthetic.cameras) is used."""
+
+    type: Literal["sim"] = "sim"
+    camera_file: Path | None = None
+    # Re-encode each frame as JPEG of this quality, as a GigE camera with compression would.
+    jpeg_quality: int | None = Field(None, ge=10, le=100)
+
+
+class OpenCVCameraConfig(Config):
+    type: Literal["opencv"] = "opencv"
+    source: int | str  # device index, /dev/videoN, or a stream URL
+    camera_file: Path
+    timeout_s: float = Field(2.0, gt=0)
+
+
+class ReplayCameraConfig(Config):
+    type: Literal["replay"] = "replay"
+    folder: Path
+    camera_file: Path
+    loop: bool = False
+
+
+CameraConfig = Annotated[
+    SimCameraConfig | OpenCVCameraConfig | ReplayCameraConfig, Field(discriminator="type")
+]
+
+
+class CamerasConfig(Config):
+    fixed: CameraConfig
+    wrist: CameraConfig
+
+
+class SegmenterConfig(Config):
+    type: Literal["maskrcnn"] = "maskrcnn"
+    weights: Path = Path("models/weights/seam.pt")
+    device: Literal["auto", "cpu", "cuda"] = "cpu"
+
+
+class CycleConfig(Config):
+    max_passes: int = Field(3, ge=1, le=10)
+    # Below these the corner is flagged for a person instead of cut.
+    min_locate_confidence: float = Field(0.3, ge=0, le=1)
+    min_seam_score: float = Field(0.5, ge=0, le=1)
+    # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
+    view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
+    max_direction_error_deg: float = Field(20.0, gt=0, le=90)
+    approach_speed_m_s: float = Field(0.25, gt=0, le=1.0)
+
+
+class CleaningConfig(Config):
+    """The cleaning pass the planner builds from a seam centerline (SI units)."""
+
+    speed_m_s: float = Field(0.03, gt=0, le=0.25)
+    accel_m_s2: float = Field(0.5, gt=0)
+    spacing_m: float = Field(0.002, gt=0)
+    lead_in_m: float = Field(0.006, ge=0)
+    lead_out_m: float = Field(0.006, ge=0)
+    # Tool tip height above the top face during the cut: 0 shaves the flash off flush.
+    depth_offsets_m: list[float] = Field(default_factory=lambda: [0.0])
+    approach_height_m: float = Field(0.03, gt=0)
+    lead_angle_deg: float = 0.0
+    tilt_angle_deg: float = 0.0
+
+
+class TaskConfig(Config):
+    """A corner to clean on the real station: the order says the profile it is."""
+
+    frame_id: int = 0
+    corner_index: int = Field(0, ge=0, le=3)
+    profile_height_m: float = Field(gt=0.02, lt=0.3)
+    profile_width_m: float = Field(gt=0.02, lt=0.3)
+
+
+class SimWorldConfig(Config):
+    frames: int = Field(20, ge=1, le=1000)
+    seed: int = 0
+    # Radius of the cleaning tool's cut in the simulated flash (m).
+    tool_radius_m: float = Field(0.0035, gt=0, le=0.02)
+    cluttered: bool | None = None
+
+
+class StationConfig(Config):
+    name: str = "station"
+    cameras: CamerasConfig
+    robot: RobotConfig
+    tool: ToolConfig
+    segmenter: SegmenterConfig = SegmenterConfig()
+    cycle: CycleConfig = CycleConfig()
+    cleaning: CleaningConfig = CleaningConfig()
+    sim: SimWorldConfig | None = None
+    tasks: list[TaskConfig] = Field(default_factory=list)
+
+    @model_validator(mode="after")
+    def _sim_or_tasks(self) -> StationConfig:
+        uses_sim = any(
+            getattr(c, "type", "") == "sim" for c in (self.cameras.fixed, self.cameras.wrist)
+        )
+        if uses_sim and self.sim is None:
+            raise ValueError("sim cameras need a 'sim:' section (the simulated world)")
+        if self.sim is None and not self.tasks:
+            raise ValueError("a real station needs 'tasks:' (the corners to clean)")
+        return self

@@ -1,0 +1,33 @@
+# The simulated station (the embedded default): `make demo` runs this.
+# A frame at a random pose arrives for each of `sim.frames`; the line presents its four corners
+# one at a time under the fixed camera; simulated cameras render the scene model, the simulated
+# UR5e executes validated paths, and cleaning removes flash where the tool actually passed.
+name: sim
+cameras:
+  fixed: {type: sim}          # datasets.synthetic.cameras.fixed_camera(): 1280x1024, ~1 m up
+  wrist: {type: sim}          # 640x480 on the flange, f = 900 px
+robot:
+  type: sim
+  tcp_offset: [0.0, 0.0, 0.15, 0.0, 0.0, 0.0]   # flange -> knife tip (m, rad)
+  payload_kg: 1.2
+tool:
+  type: sim
+segmenter:
+  type: maskrcnn
+  weights: models/weights/seam.pt
+  device: cpu
+cycle:
+  max_passes: 3
+  min_locate_confidence: 0.3
+  min_seam_score: 0.5
+  view_height_m: 0.25
+cleaning:
+  speed_m_s: 0.03
+  spacing_m: 0.002
+  lead_in_m: 0.006
+  lead_out_m: 0.006
+  depth_offsets_m: [0.0]
+sim:
+  frames: 20
+  seed: 7
+  tool_radius_m: 0.0035

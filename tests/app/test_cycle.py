@@ -1,0 +1,168 @@
+"""The cycle's state machine against a scripted station: every branch, no renderer needed."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from app.cycle import CleaningCycle, CornerTask, CycleFaultError, CycleSettings
+from app.errors import DeviceError, NothingFoundError
+from app.planning.toolpath import Toolpath
+from calibration.camera import CameraModel
+from calibration.se3 import make_transform
+
+TASK = CornerTask(frame_id=0, corner_index=0, profile_height_m=0.08, profile_width_m=0.1)
+WRIST = CameraModel(
+    width=640,
+    height=480,
+    camera_matrix=[[900, 0, 319.5], [0, 900, 239.5], [0, 0, 1]],
+    flange_from_camera=np.eye(4),
+)
+
+
+def strip_mask(length_px: int = 300) -> np.ndarray:
+    mask = np.zeros((480, 640), np.uint8)
+    mask[235:245, 170 : 170 + length_px] = 1
+    return mask
+
+
+@dataclass
+class Detection:
+    mask: np.ndarray
+    score: float
+    box: tuple[float, float, float, float] = (0, 0, 1, 1)
+
+
+class ScriptedStation:
+    """Looks return the scripted detections in turn; records every device call."""
+
+    def __init__(self, looks: list[list[Detection]], confidence: float = 0.9, fail_on_path=False):
+        self.looks = list(looks)
+        self.calls: list[str] = []
+        self.fail_on_path = fail_on_path
+        self.confidence = confidence
+        image = np.zeros((480, 640, 3), np.uint8)
+        self.fixed_camera = SimpleNamespace(
+            capture=lambda: SimpleNamespace(image=image), model=None
+        )
+        self.wrist_camera = SimpleNamespace(
+            capture=lambda: SimpleNamespace(image=image), model=WRIST
+        )
+        self.tcp_from_flange = np.eye(4)
+        self.segmenter = SimpleNamespace(predict=lambda img: self.looks.pop(0))
+        station = self
+
+        class Robot:
+            def state(self):
+                # camera 0.25 m above the top face looking down
+                R = np.diag([1.0, -1.0, -1.0])
+                return SimpleNamespace(base_from_flange=make_transform(R, [0.45, 0.0, 0.33]))
+
+            def move_linear(self, pose, speed, accel):
+                station.calls.append("move_linear")
+
+            def move_path(self, toolpath):
+                station.calls.append("move_path")
+                if station.fail_on_path:
+                    raise DeviceError("protective stop at waypoint 5")
+
+            def stop(self):
+                station.calls.append("stop")
+
+        class Tool:
+            def enable(self):
+                station.calls.append("tool_on")
+
+            def disable(self):
+                station.calls.append("tool_off")
+
+        self.robot, self.tool = Robot(), Tool()
+
+    def locator(self, image, camera, plane_z):
+        if self.confidence < 0:
+            raise NothingFoundError("no corner")
+        return SimpleNamespace(
+            corner_px=(10.0, 10.0),
+            corner_base_m=(0.40, -0.05, plane_z),
+            seam_direction_base=(1.0, 0.0),
+            confidence=self.confidence,
+        )
+
+    def present(self, task):
+        self.calls.append("present")
+
+    def plan_cleaning(self, centerline, task):
+        n = len(centerline)
+        return Toolpath(
+            poses=np.column_stack([centerline, np.tile([np.pi, 0, 0], (n, 1))]),
+            speeds=0.03,
+            accelerations=0.5,
+            blend_radii=0.0,
+            tool_on=True,
+            pass_index=0,
+        )
+
+    def after_pass(self, task, toolpath):
+        return toolpath.positions
+
+    def truth(self, task, executed):
+        return {}
+
+
+def run(station: ScriptedStation, **settings):
+    return CleaningCycle(station, CycleSettings(**settings)).run_corner(TASK)
+
+
+def test_no_seam_on_first_look_is_clean_without_cutting() -> None:
+    station = ScriptedStation([[]])
+    record = run(station)
+    assert record.status == "clean" and record.passes == 0
+    assert "move_path" not in station.calls and "tool_on" not in station.calls
+    assert [t.phase for t in record.transitions] == ["locate", "approach", "inspect", "done"]
+
+
+def test_seam_then_clean_takes_one_pass_with_tool_on_and_off() -> None:
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], []])
+    record = run(station)
+    assert record.status == "clean" and record.passes == 1
+    i = station.calls.index("move_path")
+    assert station.calls[i - 1] == "tool_on" and station.calls[i + 1] == "tool_off"
+
+
+def test_pass_limit_flags_the_corner() -> None:
+    looks = [[Detection(strip_mask(), 0.95)] for _ in range(4)]
+    record = run(ScriptedStation(looks), max_passes=3)
+    assert record.status == "flagged" and record.passes == 3
+    assert "pass limit" in record.message
+
+
+def test_low_scores_are_ignored_and_low_confidence_corner_is_flagged() -> None:
+    record = run(ScriptedStation([[Detection(strip_mask(), 0.2)]]))
+    assert record.status == "clean"
+    record = run(ScriptedStation([[]], confidence=0.1))
+    assert record.status == "flagged" and "confidence" in record.message
+    record = run(ScriptedStation([[]], confidence=-1))
+    assert record.status == "flagged" and "not found" in record.message
+
+
+def test_implausible_direction_is_flagged_not_cut() -> None:
+    mask = np.zeros((480, 640), np.uint8)
+    mask[100:400, 315:325] = 1  # runs along image y: 90 degrees off the located seam
+    station = ScriptedStation([[Detection(mask, 0.95)]])
+    record = run(station)
+    assert record.status == "flagged" and "direction" in record.message
+    assert "move_path" not in station.calls
+
+
+def test_fault_during_path_stops_robot_and_tool_and_keeps_the_record() -> None:
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)]], fail_on_path=True)
+    with pytest.raises(CycleFaultError) as info:
+        run(station)
+    record = info.value.record
+    assert record.status == "failed" and "protective stop" in record.message
+    tail = station.calls[station.calls.index("move_path") :]
+    assert "stop" in tail and "tool_off" in tail
+    assert record.transitions[-1].phase == "failed"
