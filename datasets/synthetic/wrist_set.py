@@ -1,0 +1,167 @@
+"""Wrist-camera data set: COCO instance segmentation of the flash seam in close-ups.
+
+Layout (contract in DESIGN.md)::
+
+    OUT/images/000000.png | .jpg ...
+    OUT/annotations.json    COCO: category "seam" (id 1); masks as RLE (pycocotools); per
+                            annotation also "centerline_px" [[u, v], ...] and "mm_per_px"
+
+About 15 % of the images are cleaned corners (no flash: either never flashed, or flash removed by
+a pass along its centerline so knife traces remain) and carry no annotation. About 40 % are JPEG
+with quality 60-95. Image k is drawn from ``default_rng([seed, index])``.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from app.errors import InputError
+from app.io_utils import atomic_write, write_json
+from calibration.se3 import invert, transform_points
+from datasets.synthetic.cameras import mm_per_px_at, wrist_camera, wrist_view_pose
+from datasets.synthetic.fixed_set import check_out_dir
+from datasets.synthetic.render import Rendered, render
+from datasets.synthetic.scene import FrameScene, Light, sample_scene
+
+NEGATIVE_FRACTION = 0.15
+JPEG_FRACTION = 0.4
+MIN_MASK_PX = 30  # a seam sliver smaller than this at the image border is not annotated
+
+
+def _rle(mask: np.ndarray) -> dict[str, Any]:
+    from pycocotools import mask as mask_utils
+
+    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
+    rle["counts"] = rle["counts"].decode("ascii")
+    return dict(rle)
+
+
+def wrist_sample(
+    seed: int, index: int, *, negative: bool | None = None
+) -> tuple[FrameScene, Rendered, dict[str, Any]]:
+    """Scene, rendering and per-image truth of image ``index``."""
+    rng = np.random.default_rng([seed, index])
+    if negative is None:
+        negative = bool(rng.random() < NEGATIVE_FRACTION)
+    never_flashed = negative and bool(rng.random() < 0.5)
+    scene = sample_scene(rng, clean=never_flashed)
+    corner = int(rng.integers(0, 4))
+    camera = wrist_camera()
+    T = wrist_view_pose(scene, corner, rng, camera=camera)
+    if negative and not never_flashed:
+        # cleaned: passes along the centerline wide enough to take all of it
+        line = scene.corner_truth(corner).seam_centerline_base
+        d = scene.corner_truth(corner).seam_direction_base
+        ext = np.vstack(
+            [line[0] - np.array([*d, 0.0]) * 0.008, line, line[-1] + np.array([*d, 0.0]) * 0.004]
+        )
+        for off in np.linspace(-0.004, 0.004, 5):
+            nrm = np.array([-d[1], d[0], 0.0]) * off
+            scene.remove_flash(ext + nrm, 0.0025)
+    lights = list(scene.lights)
+    if rng.random() < 0.5:  # a ring light beside the lens
+        pos = T[:3, 3] + rng.uniform(-0.05, 0.05, 3)
+        lights = [Light(pos, float(rng.uniform(0.5, 1.0))), *lights[: rng.integers(0, 2)]]
+    scene_lit = replace(scene, lights=lights)
+    rendered = render(scene_lit, camera, T, rng=rng)
+    mask = rendered.seam_mask == corner + 1
+    truth = scene.corner_truth(corner)
+    uv = camera.project(transform_points(invert(T), truth.seam_centerline_base))
+    w, h = camera.size
+    inside = np.all(np.isfinite(uv), axis=1)
+    inside &= (uv[:, 0] >= 0) & (uv[:, 0] <= w - 1) & (uv[:, 1] >= 0) & (uv[:, 1] <= h - 1)
+    record = {
+        "mask": mask,
+        "corner_index": corner,
+        "negative": bool(negative or mask.sum() < MIN_MASK_PX),
+        "never_flashed": never_flashed,
+        "centerline_px": uv[inside].tolist(),
+        "mm_per_px": mm_per_px_at(camera, T, scene.profile_height),
+        "colour": scene.colour,
+        "profile_width_m": scene.profile_width,
+        "base_from_camera": T.tolist(),
+        "jpeg_quality": int(rng.integers(60, 96)) if rng.random() < JPEG_FRACTION else None,
+    }
+    return scene, rendered, record
+
+
+def _write_encoded(path: Path, image: np.ndarray, params: list[int]) -> None:
+    ok, buf = cv2.imencode(path.suffix, image, params)
+    if not ok:
+        raise OSError(f"{path}: could not encode image")
+    atomic_write(path, lambda tmp: tmp.write_bytes(buf.tobytes()))
+
+
+def write_wrist_set(
+    out: str | os.PathLike[str], n: int, seed: int, *, progress: bool = True
+) -> Path:
+    """Write ``n`` wrist-camera close-ups and their COCO annotations; returns the
+    annotations file's path."""
+    from tqdm import tqdm
+
+    root = check_out_dir(out)
+    if n <= 0:
+        raise InputError(f"n: expected a positive count, got {n}")
+    images: list[dict[str, Any]] = []
+    annotations: list[dict[str, Any]] = []
+    camera = wrist_camera()
+    for k in tqdm(range(n), desc="synth wrist", unit="img", disable=not progress):
+        _scene, rendered, rec = wrist_sample(seed, k)
+        q = rec["jpeg_quality"]
+        name = f"{k:06d}.jpg" if q else f"{k:06d}.png"
+        params = [cv2.IMWRITE_JPEG_QUALITY, q] if q else [cv2.IMWRITE_PNG_COMPRESSION, 3]
+        _write_encoded(root / "images" / name, rendered.image, params)
+        image_id = k + 1
+        images.append(
+            {
+                "id": image_id,
+                "file_name": name,
+                "width": camera.width,
+                "height": camera.height,
+                "mm_per_px": rec["mm_per_px"],
+                "corner_index": rec["corner_index"],
+                "negative": rec["negative"],
+                "colour": rec["colour"],
+                "profile_width_m": rec["profile_width_m"],
+                "base_from_camera": rec["base_from_camera"],
+            }
+        )
+        if rec["negative"]:
+            continue
+        from pycocotools import mask as mask_utils
+
+        rle = _rle(rec["mask"])
+        enc = dict(rle, counts=rle["counts"].encode("ascii"))
+        annotations.append(
+            {
+                "id": len(annotations) + 1,
+                "image_id": image_id,
+                "category_id": 1,
+                "segmentation": rle,
+                "area": float(mask_utils.area(enc)),
+                "bbox": [float(v) for v in mask_utils.toBbox(enc)],
+                "iscrowd": 0,
+                "centerline_px": rec["centerline_px"],
+                "mm_per_px": rec["mm_per_px"],
+            }
+        )
+    coco = {
+        "info": {
+            "description": "seampath synthetic wrist-camera seams",
+            "seed": seed,
+            "generator": "datasets.synthetic.wrist_set",
+        },
+        "images": images,
+        "annotations": annotations,
+        "categories": [{"id": 1, "name": "seam", "supercategory": "weld"}],
+    }
+    from calibration.camera_io import save_camera
+
+    save_camera(root / "camera.yaml", camera)
+    return write_json(root / "annotations.json", coco)

@@ -1,0 +1,87 @@
+"""`seampath synth fixed|wrist` writers: layout, truth, COCO validity, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from app.errors import InputError
+from calibration.camera_io import load_camera
+from datasets.synthetic.fixed_set import write_fixed_set
+from datasets.synthetic.wrist_set import wrist_sample, write_wrist_set
+
+
+@pytest.fixture(scope="module")
+def fixed_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("fixed")
+    write_fixed_set(out, n=2, seed=4, progress=False)
+    return out
+
+
+def test_fixed_set_layout_and_truth(fixed_dir: Path) -> None:
+    truth = json.loads((fixed_dir / "truth.json").read_text())
+    assert len(truth["images"]) == 2
+    assert [r["cluttered"] for r in truth["images"]] == [False, True]
+    for rec in truth["images"]:
+        img = cv2.imread(str(fixed_dir / rec["file"]))
+        assert img.shape == (1024, 1280, 3)
+        cam = load_camera(fixed_dir / rec["camera"])
+        assert cam.base_from_camera is not None
+        uv = cam.project_base(rec["corner_base_m"])
+        assert uv == pytest.approx(rec["corner_px"], abs=1e-6)
+        assert 0 <= uv[0] < 1280 and 0 <= uv[1] < 1024
+        assert rec["corner_base_m"][2] == pytest.approx(rec["plane_z"])
+        assert np.linalg.norm(rec["seam_direction_base"]) == pytest.approx(1.0)
+        assert 0.06 <= rec["profile_width_m"] <= 0.12
+    assert load_camera(fixed_dir / "camera.yaml").width == 1280
+
+
+def test_fixed_set_image_k_does_not_depend_on_n(fixed_dir: Path, tmp_path: Path) -> None:
+    write_fixed_set(tmp_path, n=1, seed=4, progress=False)
+    a = cv2.imread(str(tmp_path / "images" / "000000.png"))
+    b = cv2.imread(str(fixed_dir / "images" / "000000.png"))
+    assert np.array_equal(a, b)
+
+
+def test_wrist_set_is_valid_coco(tmp_path: Path) -> None:
+    from pycocotools import mask as mask_utils
+    from pycocotools.coco import COCO
+
+    write_wrist_set(tmp_path, n=4, seed=2, progress=False)
+    coco = COCO(str(tmp_path / "annotations.json"))
+    assert coco.getCatIds(catNms=["seam"]) == [1]
+    assert len(coco.getImgIds()) == 4
+    for img in coco.dataset["images"]:
+        assert (tmp_path / "images" / img["file_name"]).is_file()
+    for ann in coco.dataset["annotations"]:
+        img = coco.imgs[ann["image_id"]]
+        m = coco.annToMask(ann)
+        assert m.shape == (img["height"], img["width"])
+        assert ann["area"] == m.sum() and ann["iscrowd"] == 0
+        assert isinstance(ann["segmentation"]["counts"], str)  # RLE, not polygons
+        x, y, w, h = ann["bbox"]
+        vs, us = np.nonzero(m)
+        assert (x, y, x + w, y + h) == (us.min(), vs.min(), us.max() + 1, vs.max() + 1)
+        assert 0.2 <= ann["mm_per_px"] <= 0.35
+        assert len(ann["centerline_px"]) > 10
+        # RLE decodes to exactly the renderer's mask
+        _, _, rec = wrist_sample(2, ann["image_id"] - 1)
+        assert np.array_equal(mask_utils.decode(ann["segmentation"]), rec["mask"].astype(np.uint8))
+
+
+def test_wrist_negatives_have_no_flash() -> None:
+    _, rendered, rec = wrist_sample(3, 0, negative=True)
+    assert rec["negative"] and not rendered.seam_mask.any()
+
+
+def test_out_that_is_a_file_is_rejected(tmp_path: Path) -> None:
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(InputError, match="existing file"):
+        write_fixed_set(f, n=1, seed=0, progress=False)
+    with pytest.raises(InputError, match="existing file"):
+        write_wrist_set(f, n=1, seed=0, progress=False)
