@@ -1,0 +1,914 @@
+"""Fixed-camera corner locator: the window frame's outer corner and seam direction.
+
+The stages are the thesis' (undistort → median-based Canny → Hough → k-means on direction →
+intersections → back-projection), each made robust:
+
+1. **Undistort + rectify** in one remap to a metric top view of the plane z = Z (the profile's
+   top face) at 2 mm per pixel, from the image downscaled by 2 (the coarse stage). There the
+   top face has its true shape: outer edges at 90°, the seam at 45°, the width in millimetres.
+2. **Canny** with thresholds (1 ± 0.33)·M, M the median gradient magnitude of the pixels that
+   stand above the noise (the thesis takes the image median, which tracks brightness, not edge
+   contrast: a white frame on a light table gave thresholds above its own edges).
+3. **Hough** (standard, ρ–θ) lines, non-maximum suppressed, each refit by least squares to its
+   edge pixels.
+4. **k-means on direction** in the doubled-angle embedding (cos 2θ, sin 2θ), which has no 0/π
+   wrap; candidate edge pairs come from families 90° apart.
+5. **Hypotheses and geometry**: every pair of near-perpendicular lines and each of the four
+   quadrants at their intersection is a candidate corner. It is scored by edge support along
+   the two outer rays and its absence beyond the vertex (an outer edge ends at the corner, a
+   table line does not), the parallel inner edges at one common profile width in 58–122 mm,
+   the seam at 45°, and the side walls: a wall facing the camera shows in the top view as a
+   band outside the edge whose bottom line (on the table, z = 0) sits exactly where the
+   homothety about the camera's nadir puts it; a candidate that is itself such a wall bottom
+   has the real top edge at the predicted distance inside it and loses.
+6. **Sub-pixel refinement at full resolution**: along each chosen outer edge the strongest
+   intensity step is found along the projected edge normal to sub-pixel (parabola on the
+   derivative), the points are undistorted and a robust least-squares line is fitted;
+   the two lines' intersection is the vertex, checked against the 90° constraint on the plane.
+7. **Back-projection** of the vertex onto z = Z; the seam direction is the bisector of the two
+   refined edge directions on the plane, pointing into the frame.
+
+No corner rather than a wrong one: a weak best hypothesis, a close runner-up elsewhere, or a
+refinement that does not agree with the coarse stage raises :class:`NothingFoundError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.errors import InputError, NothingFoundError
+from app.vision.corner_topview import TopView, top_view
+from app.vision.lines import (
+    Line2,
+    angle_difference,
+    cluster_directions,
+    fit_line_robust,
+    intersect,
+    oriented_hough,
+    subpixel_edges_along_normals,
+)
+from calibration.camera import CameraModel, back_project_to_plane
+
+Array = NDArray[np.float64]
+
+COARSE_RES_M = 0.002  # top-view pixel size in the coarse stage
+SOURCE_SCALE = 2.0  # the coarse top view samples the image downscaled by this factor
+WIDTH_RANGE_M = (0.058, 0.122)  # profile widths searched (catalogue 60-120 mm plus margin)
+RAY_LENGTH_M = 0.20  # how far along each member edge support is measured
+VERTEX_GAP_M = 0.010  # skip this much next to the vertex (weld fin, bevel rounding)
+END_LENGTH_M = 0.040  # beyond the vertex an outer edge must be absent over this length
+MAX_LINES = 40
+MAX_HYPOTHESES = 30  # fully scored after the vectorised first cut
+ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
+MIN_CONFIDENCE = 0.35
+# weights of the hypothesis score terms (edge supports are in [0, 1])
+INNER_W = 0.8
+SEAM_W = 0.5
+SEAM_OUT_W = 0.8
+END_W = 0.8
+WALL_W = 0.5
+MATERIAL_W = 0.6
+STEP_W = 0.4
+
+
+@dataclass(frozen=True)
+class CornerResult:
+    """A located corner. Pixels are in the original (distorted) image; lengths in metres."""
+
+    corner_px: Array  # (2,)
+    corner_base_m: Array  # (3,)
+    seam_direction_base: Array  # (2,) unit, from the outer corner into the frame
+    confidence: float
+    profile_width_m: float
+    # polylines in distorted pixels for drawing: "edge_a", "edge_b", "inner_a", "inner_b", "seam"
+    lines_px: dict[str, Array] = field(default_factory=dict)
+    timings_ms: dict[str, float] = field(default_factory=dict)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "corner_px": [round(float(x), 3) for x in self.corner_px],
+            "corner_base_m": [round(float(x), 6) for x in self.corner_base_m],
+            "seam_direction_base": [round(float(x), 6) for x in self.seam_direction_base],
+            "confidence": round(float(self.confidence), 3),
+            "profile_width_m": round(float(self.profile_width_m), 4),
+        }
+
+
+@dataclass
+class _Hypothesis:
+    vertex: Array  # top-view px
+    d1: Array  # unit, along member 1 into the frame (top-view px)
+    d2: Array
+    len1: float  # usable ray lengths (px)
+    len2: float
+    outer: float = 0.0
+    end: float = 0.0
+    inner: float = 0.0
+    width_px: float = 0.0
+    seam: float = 0.0
+    walls: float = 0.0
+    seam_out: float = 0.0  # seam-like support where no seam may be (behind V, past the inner V)
+    material: float = 0.0  # 0 = the strips inside both outer edges look like the top face
+    step: float = 0.0  # intensity step across the outer edges (small for a groove)
+    sign1: float = 0.0  # sign of dI along +inward normal on the outer edges
+    sign2: float = 0.0
+    score: float = 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# input checks
+
+
+def _bgr_checked(image: NDArray[np.uint8], camera: CameraModel) -> NDArray[np.uint8]:
+    if image is None or not isinstance(image, np.ndarray) or image.size == 0:
+        raise InputError("image: expected a non-empty 8-bit image, got nothing")
+    if image.dtype != np.uint8:
+        raise InputError(f"image: expected 8-bit pixels, got {image.dtype}")
+    h, w = image.shape[:2]
+    if (w, h) != (camera.width, camera.height):
+        raise InputError(
+            f"image: expected {camera.width}x{camera.height} (the camera file's size), got {w}x{h}"
+        )
+    if camera.base_from_camera is None:
+        raise InputError(f"camera '{camera.name}': expected base_from_camera (a fixed camera)")
+    if image.ndim == 2:
+        out: NDArray[np.uint8] = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        return out
+    if image.ndim == 3 and image.shape[2] == 3:
+        return image
+    if image.ndim == 3 and image.shape[2] == 4:
+        out = cv2.cvtColor(image, cv2.COLOR_BGRA2BGR)
+        return out
+    raise InputError(f"image: expected gray, BGR or BGRA, got shape {image.shape}")
+
+
+# --------------------------------------------------------------------------------------------
+# coarse stage helpers
+
+
+class _Gradients:
+    """Gradient field of the coarse top view, with edge-support lookups."""
+
+    def __init__(self, top: NDArray[np.uint8], valid: NDArray[np.bool_]) -> None:
+        # Colour gradient: per pixel the channel with the largest gradient. A neutral
+        # anthracite frame on a brown table has almost no luminance edge but a clear one in
+        # the blue channel.
+        f = top.astype(np.float32)
+        self.top = f  # (h, w, 3)
+        gx3 = cv2.Sobel(f, cv2.CV_32F, 1, 0, ksize=3) / 8.0
+        gy3 = cv2.Sobel(f, cv2.CV_32F, 0, 1, ksize=3) / 8.0
+        m3 = gx3 * gx3 + gy3 * gy3
+        pick = np.argmax(m3, axis=2)[..., None]
+        self.gx = np.take_along_axis(gx3, pick, axis=2)[..., 0]
+        self.gy = np.take_along_axis(gy3, pick, axis=2)[..., 0]
+        self.mag = cv2.magnitude(self.gx, self.gy)
+        self.valid = cv2.erode(valid.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+        self.h, self.w = top.shape[:2]
+        m = self.mag[self.valid]
+        noise = float(np.median(m)) if m.size else 1.0
+        strong = m[m > 4.0 * noise + 0.5]
+        self.noise = noise
+        self.median_strong = float(np.median(strong)) if strong.size else 4.0 * noise + 2.0
+        # The unit of "full support": an edge of this strength counts 1. Tied to the noise so
+        # faint but real edges (anthracite on a dark table) still count.
+        self.unit = float(np.clip(0.5 * self.median_strong, 3.0 * noise + 1.5, 12.0))
+
+    def support(
+        self, pts: Array, normal: Array, tol: int = 1, signed: bool = False
+    ) -> tuple[Array, Array]:
+        """Edge support in [0, 1] (or signed in [-1, 1]) at points (..., 2) for edges whose
+        normal is ``normal`` (2,) or (..., 2); the best of offsets -tol..tol px along the
+        normal. Returns (values, valid mask)."""
+        n = np.broadcast_to(np.asarray(normal, dtype=np.float64), pts.shape)
+        best = np.zeros(pts.shape[:-1])
+        best_signed = np.zeros(pts.shape[:-1])
+        ok = np.zeros(pts.shape[:-1], dtype=bool)
+        for k in range(-tol, tol + 1):
+            q = pts + k * n
+            c = np.rint(q[..., 0]).astype(np.int64)
+            r = np.rint(q[..., 1]).astype(np.int64)
+            inside = (c >= 0) & (c < self.w) & (r >= 0) & (r < self.h)
+            c = np.clip(c, 0, self.w - 1)
+            r = np.clip(r, 0, self.h - 1)
+            inside &= self.valid[r, c]
+            gx, gy, mag = self.gx[r, c], self.gy[r, c], self.mag[r, c]
+            dot = gx * n[..., 0] + gy * n[..., 1]
+            aligned = np.abs(dot) > 0.85 * mag  # gradient within ~32° of the normal
+            val = np.where(aligned & inside, np.minimum(np.abs(dot) / self.unit, 1.0), 0.0)
+            better = val > best
+            best = np.where(better, val, best)
+            best_signed = np.where(better, np.sign(dot) * val, best_signed)
+            if k == 0:
+                ok = inside
+        return (best_signed if signed else best), ok
+
+
+def _canny_thresholds(grad: _Gradients) -> tuple[float, float]:
+    m = 0.5 * grad.median_strong
+    return 0.67 * m, 1.33 * m
+
+
+def _hough_lines(edges: NDArray[np.uint8], min_votes: int) -> list[Line2]:
+    raw = cv2.HoughLines(edges, 1, np.pi / 360, min_votes)
+    if raw is None:
+        return []
+    out: list[tuple[float, float]] = []
+    for rho, theta in raw[:, 0, :]:
+        # non-maximum suppression in (ρ, θ) with the ρ sign flip at θ = 0/π handled
+        dup = False
+        for r2, t2 in out:
+            dt = abs(theta - t2)
+            if (dt < np.deg2rad(3.0) and abs(rho - r2) < 4.0) or (
+                dt > np.pi - np.deg2rad(3.0) and abs(rho + r2) < 4.0
+            ):
+                dup = True
+                break
+        if not dup:
+            out.append((float(rho), float(theta)))
+        if len(out) >= MAX_LINES:
+            break
+    return [Line2.from_rho_theta(r, t) for r, t in out]
+
+
+def _refit_to_edges(lines: list[Line2], edge_pts: Array) -> list[Line2]:
+    """Least-squares refit of each Hough line to the edge pixels within 1.5 px of it."""
+    out = []
+    for ln in lines:
+        d = np.abs(ln.signed_distance(edge_pts))
+        near = edge_pts[d < 1.5]
+        if len(near) < 10:
+            out.append(ln)
+            continue
+        fitted, _ = fit_line_robust(near, threshold=1.5, iterations=2)
+        if angle_difference(fitted.angle, ln.angle) < np.deg2rad(2.0):
+            out.append(fitted)
+        else:
+            out.append(ln)
+    return out
+
+
+def _ray_length(grad: _Gradients, start: Array, d: Array, max_len: float) -> float:
+    """How far from ``start`` along ``d`` the top view stays valid (px)."""
+    t = np.arange(0.0, max_len, 1.0)
+    p = start + t[:, None] * d
+    c = np.rint(p[:, 0]).astype(int)
+    r = np.rint(p[:, 1]).astype(int)
+    inside = (c >= 0) & (c < grad.w) & (r >= 0) & (r < grad.h)
+    inside[inside] &= grad.valid[r[inside], c[inside]]
+    bad = np.flatnonzero(~inside)
+    return float(t[bad[0]]) if bad.size else float(max_len)
+
+
+def _mean_support(
+    grad: _Gradients, start: Array, d: Array, normal: Array, t0: float, t1: float, tol: int = 1
+) -> tuple[float, float, int]:
+    """Mean support and mean signed support over the ray segment [t0, t1] (px)."""
+    if t1 <= t0:
+        return 0.0, 0.0, 0
+    t = np.arange(t0, t1, 1.0)
+    p = start + t[:, None] * d
+    s, ok = grad.support(p, normal, tol=tol, signed=True)
+    if not np.any(ok):
+        return 0.0, 0.0, 0
+    return float(np.mean(np.abs(s[ok]))), float(np.mean(s[ok])), int(ok.sum())
+
+
+def _score_outer(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
+    n1 = hyp.d2  # the inward normal of edge 1 is along member 2, and vice versa
+    n2 = hyp.d1
+    gap = VERTEX_GAP_M / px
+    s1, sg1, _ = _mean_support(grad, hyp.vertex, hyp.d1, n1, gap, hyp.len1)
+    s2, sg2, _ = _mean_support(grad, hyp.vertex, hyp.d2, n2, gap, hyp.len2)
+    e1, _, c1 = _mean_support(grad, hyp.vertex, -hyp.d1, n1, gap, END_LENGTH_M / px)
+    e2, _, c2 = _mean_support(grad, hyp.vertex, -hyp.d2, n2, gap, END_LENGTH_M / px)
+    hyp.outer = min(s1, s2) * 0.6 + 0.4 * 0.5 * (s1 + s2)
+    hyp.end = max(e1 if c1 > 5 else 0.0, e2 if c2 > 5 else 0.0)
+    hyp.sign1 = float(np.sign(sg1))
+    hyp.sign2 = float(np.sign(sg2))
+
+
+def _score_inner(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
+    """Best common profile width: support of both parallel inner edges, vectorised over w."""
+    widths = np.arange(WIDTH_RANGE_M[0] / px, WIDTH_RANGE_M[1] / px, 1.0)
+    gap = VERTEX_GAP_M / px
+    vals = np.zeros(len(widths))
+    for d_along, d_across, length in ((hyp.d1, hyp.d2, hyp.len1), (hyp.d2, hyp.d1, hyp.len2)):
+        t = np.arange(0.0, length, 1.5)
+        # the inner edge starts at the inner vertex (t = w along the member)
+        pts = (
+            hyp.vertex
+            + widths[:, None, None] * d_across
+            + (widths[:, None, None] + gap + t[None, :, None]) * d_along
+        )
+        s, ok = grad.support(pts, d_across, tol=1)
+        counts = ok.sum(axis=1)
+        mean = np.where(counts > 8, (s * ok).sum(axis=1) / np.maximum(counts, 1), 0.0)
+        vals += 0.5 * mean
+    j = int(np.argmax(vals))
+    hyp.inner = float(vals[j])
+    hyp.width_px = float(widths[j])
+
+
+def _score_seam(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
+    ds = hyp.d1 + hyp.d2
+    ds /= np.linalg.norm(ds)
+    nrm = np.array([-ds[1], ds[0]])
+    length = hyp.width_px * np.sqrt(2.0)
+    s, _, count = _mean_support(grad, hyp.vertex, ds, nrm, 0.004 / px, length - 0.004 / px, tol=2)
+    hyp.seam = s if count > 5 else 0.0
+
+
+def _strip_median(
+    grad: _Gradients, hyp: _Hypothesis, member: int, t0: float, t1: float, u0: float, u1: float
+) -> Array:
+    """Median top-view colour (BGR) over the strip t in [t0, t1) along member ``member`` and
+    u in [u0, u1) across it (u > 0 into the profile); NaN when nothing valid is there."""
+    d_along, n_in = (hyp.d1, hyp.d2) if member == 1 else (hyp.d2, hyp.d1)
+    t = np.arange(t0, t1, 1.5)
+    u = np.arange(u0, u1 + 1e-9, 1.0)
+    if t.size == 0 or u.size == 0:
+        return np.full(3, np.nan)
+    p = hyp.vertex + t[:, None, None] * d_along + u[None, :, None] * n_in
+    c = np.rint(p[..., 0]).astype(np.int64)
+    r = np.rint(p[..., 1]).astype(np.int64)
+    ok = (c >= 0) & (c < grad.w) & (r >= 0) & (r < grad.h)
+    c, r = np.clip(c, 0, grad.w - 1), np.clip(r, 0, grad.h - 1)
+    ok &= grad.valid[r, c]
+    if ok.sum() < 6:
+        return np.full(3, np.nan)
+    out: Array = np.median(grad.top[r[ok], c[ok]], axis=0)
+    return out
+
+
+def _score_material(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
+    """The strips just inside both outer edges must be top-face material (like the middle
+    of the band, and like each other); the strips just outside must differ (a real step, not
+    a groove). Measured past the inner vertex, where each member is alone."""
+    w = hyp.width_px
+    gap = VERTEX_GAP_M / px
+    vals = []
+    for m, length in ((1, hyp.len1), (2, hyp.len2)):
+        t0, t1 = w + gap, max(length, w + gap + 10)
+        inside = _strip_median(grad, hyp, m, t0, t1, 1.5, 3.0)
+        outside = _strip_median(grad, hyp, m, t0, t1, -3.0, -1.5)
+        ref = _strip_median(grad, hyp, m, t0, t1, 4.0, w - 4.0)
+        vals.append((inside, outside, ref))
+    arr = np.array(vals)
+    if not np.all(np.isfinite(arr)):
+        hyp.material, hyp.step = 1.0, 0.0
+        return
+    (i1, o1, r1), (i2, o2, r2) = arr
+
+    def dist(a: Array, b: Array) -> float:
+        return float(np.linalg.norm(a - b))
+
+    scale = max(0.5 * (dist(r1, o1) + dist(r2, o2)), 8.0)
+    hyp.material = float(min((dist(i1, r1) + dist(i2, r2) + dist(r1, r2)) / scale, 2.0))
+    hyp.step = float(min(min(dist(i1, o1), dist(i2, o2)) / (4.0 * grad.noise + 6.0), 1.0))
+
+
+def _score_seam_out(grad: _Gradients, view: TopView, hyp: _Hypothesis, px: float) -> None:
+    """Seam-like support behind the vertex and past the inner vertex: a flash strip never
+    runs there. Behind the vertex the first stretch is skipped where the walls' vertical
+    corner edge may show (it points at the nadir, at most D·Z/C_z long)."""
+    ds = hyp.d1 + hyp.d2
+    ds /= np.linalg.norm(ds)
+    nrm = np.array([-ds[1], ds[0]])
+    corner_edge = float(np.linalg.norm(view.nadir_view() - hyp.vertex)) * view.table_shift()
+    t0 = max(0.005 / px, corner_edge + 0.003 / px)
+    back, _, cb = _mean_support(grad, hyp.vertex, -ds, nrm, t0, t0 + 0.035 / px, tol=2)
+    vi = hyp.vertex + hyp.width_px * (hyp.d1 + hyp.d2)
+    past, _, cp = _mean_support(grad, vi, ds, nrm, 0.005 / px, 0.04 / px, tol=2)
+    hyp.seam_out = max(back if cb > 5 else 0.0, past if cp > 5 else 0.0)
+
+
+def _score_walls(grad: _Gradients, view: TopView, hyp: _Hypothesis, px: float) -> None:
+    """Side walls that face the camera: reward the predicted wall-bottom line outside each
+    outer edge, penalise a top edge predicted inside the candidate (then it is a wall bottom)."""
+    nadir = view.nadir_view()
+    k = view.table_shift()
+    gap = VERTEX_GAP_M / px
+    total = 0.0
+    for d_along, n_in, length in ((hyp.d1, hyp.d2, hyp.len1), (hyp.d2, hyp.d1, hyp.len2)):
+        dist = float((nadir - hyp.vertex) @ (-n_in))  # nadir on the outer side: > 0
+        if dist <= 0:
+            continue
+        fwd = dist * k  # wall band width outside a true top edge
+        bwd = dist * k / (1.0 - k)  # where the top edge would be, were this a wall bottom
+        if fwd < 1.5:
+            continue
+        t0, t1 = gap + fwd, min(length, gap + 0.12 / px)
+        f, _, cf = _mean_support(grad, hyp.vertex - fwd * n_in, d_along, n_in, t0, t1)
+        b, _, cb = _mean_support(grad, hyp.vertex + bwd * n_in, d_along, n_in, gap + bwd, t1)
+        total += (f if cf > 5 else 0.0) - (b if cb > 5 else 0.0)
+    hyp.walls = total
+
+
+class _Profiles:
+    """Edge support sampled once along every Hough line across the whole view, as prefix
+    sums, so the support of any ray segment on any line is two look-ups (thousands of
+    candidate corners are scored that way)."""
+
+    def __init__(self, lines: list[Line2], grad: _Gradients) -> None:
+        self.normals = np.stack([ln.normal for ln in lines])
+        self.dirs = np.stack([ln.direction for ln in lines])
+        offsets = np.array([ln.offset for ln in lines])
+        centre = np.array([grad.w / 2.0, grad.h / 2.0])
+        self.half = int(np.hypot(grad.w, grad.h) / 2) + 2
+        t = np.arange(-self.half, self.half + 1, dtype=np.float64)
+        self.feet = centre - (self.normals @ centre - offsets)[:, None] * self.normals
+        pts = self.feet[:, None, :] + t[None, :, None] * self.dirs[:, None, :]
+        s, ok = grad.support(pts, self.normals[:, None, :], tol=1, signed=True)
+        s = np.where(ok, s, 0.0)
+        zeros = np.zeros((len(lines), 1))
+        self.c_abs = np.concatenate([zeros, np.cumsum(np.abs(s), axis=1)], axis=1)
+        self.c_sig = np.concatenate([zeros, np.cumsum(s, axis=1)], axis=1)
+        self.c_ok = np.concatenate([zeros, np.cumsum(ok, axis=1)], axis=1)
+        m = t.size
+        idx = np.arange(m)
+        self.next_bad = np.minimum.accumulate(np.where(~ok, idx, m)[:, ::-1], axis=1)[:, ::-1]
+        self.prev_bad = np.maximum.accumulate(np.where(~ok, idx, -1), axis=1)
+
+    def index(self, line: NDArray[np.int64], point: Array) -> Array:
+        """Position of points (n, 2) along their lines, in samples from the profile start."""
+        out: Array = np.einsum("ij,ij->i", point - self.feet[line], self.dirs[line]) + self.half
+        return out
+
+    def mean(self, line: NDArray[np.int64], a: Array, b: Array) -> tuple[Array, Array, Array]:
+        """(mean |support|, mean signed support, valid count) over sample ranges [a, b)."""
+        top = self.c_abs.shape[1] - 1
+        ia = np.clip(np.ceil(a), 0, top).astype(np.int64)
+        ib = np.clip(np.ceil(b), 0, top).astype(np.int64)
+        ib = np.maximum(ib, ia)
+        cnt = self.c_ok[line, ib] - self.c_ok[line, ia]
+        den = np.maximum(cnt, 1.0)
+        return (
+            (self.c_abs[line, ib] - self.c_abs[line, ia]) / den,
+            (self.c_sig[line, ib] - self.c_sig[line, ia]) / den,
+            cnt,
+        )
+
+
+def _inner_from_lines(
+    prof: _Profiles,
+    angles: Array,
+    V: Array,
+    d1: Array,
+    d2: Array,
+    ii: NDArray[np.int64],
+    jj: NDArray[np.int64],
+    l1: Array,
+    l2: Array,
+    px: float,
+) -> tuple[Array, Array]:
+    """Inner-edge support from the Hough lines: for each candidate and member, every line
+    parallel to the outer edge at a profile width inside it, supported from the inner vertex
+    on; both members must agree on the width (bins of 2 px). Returns (support, width px)."""
+    nb = int(np.ceil((WIDTH_RANGE_M[1] - WIDTH_RANGE_M[0]) / px / 2.0))
+    w_lo = WIDTH_RANGE_M[0] / px
+    gap = VERTEX_GAP_M / px
+    per_member = []
+    offs = np.array([prof.normals[k] @ prof.feet[k] for k in range(len(angles))])
+    for outer_line, d_along, n_in, length in ((ii, d1, d2, l1), (jj, d2, d1, l2)):
+        best = np.zeros((len(V), nb))
+        for k in range(len(angles)):
+            par = angle_difference(angles[k], angles[outer_line]) < np.deg2rad(3.0)
+            nk = prof.normals[k]
+            den = n_in @ nk
+            with np.errstate(divide="ignore", invalid="ignore"):
+                w = (offs[k] - V @ nk) / den
+            b = np.floor((w - w_lo) / 2.0).astype(np.int64)
+            ok = par & (np.abs(den) > 0.9) & (b >= 0) & (b < nb) & (length > w + gap + 10)
+            if not np.any(ok):
+                continue
+            idx = np.flatnonzero(ok)
+            start = V[idx] + w[idx, None] * n_in[idx] + (w[idx, None] + gap) * d_along[idx]
+            t = prof.index(np.full(len(idx), k), start)
+            sgn = np.sign(d_along[idx] @ prof.dirs[k])
+            span = length[idx] - w[idx] - gap
+            lo_t = np.where(sgn > 0, t, t - span)
+            hi_t = np.where(sgn > 0, t + span, t)
+            sup, _, cnt = prof.mean(np.full(len(idx), k), lo_t, hi_t)
+            sup = np.where(cnt > 8, sup, 0.0)
+            np.maximum.at(best, (idx, b[idx]), sup)
+        # tolerate neighbouring bins (a width on a bin boundary)
+        spread = best.copy()
+        spread[:, 1:] = np.maximum(spread[:, 1:], best[:, :-1])
+        spread[:, :-1] = np.maximum(spread[:, :-1], best[:, 1:])
+        per_member.append((best, spread))
+    (b1, s1), (b2, s2) = per_member
+    combo = 0.5 * (np.maximum(b1 + s2, s1 + b2))
+    j = np.argmax(combo, axis=1)
+    rows = np.arange(len(V))
+    return combo[rows, j], w_lo + 2.0 * j + 1.0
+
+
+def _candidates(lines: list[Line2], grad: _Gradients, px: float) -> list[_Hypothesis]:
+    """Every near-perpendicular pair of lines × the four quadrants at their intersection,
+    scored (vectorised) on the outer-edge terms; the best few are returned."""
+    if len(lines) < 2:
+        return []
+    angles = np.array([ln.angle for ln in lines])
+    labels, centres = cluster_directions(angles, np.ones(len(lines)), k=min(6, len(lines)))
+    tol = np.deg2rad(ANGLE_TOL_DEG)
+    ii, jj = np.triu_indices(len(lines), 1)
+    # families 90° apart (k-means on direction), then the pair itself within tolerance
+    fam = angle_difference(centres[labels[ii]], centres[labels[jj]])
+    pair = angle_difference(angles[ii], angles[jj])
+    keep = (np.abs(fam - np.pi / 2) < tol + np.deg2rad(6.0)) & (np.abs(pair - np.pi / 2) < tol)
+    ii, jj = ii[keep], jj[keep]
+    if ii.size == 0:
+        return []
+    prof = _Profiles(lines, grad)
+    N = prof.normals
+    offs = np.array([ln.offset for ln in lines])
+    A = np.stack([N[ii], N[jj]], axis=1)
+    rhs = np.stack([offs[ii], offs[jj]], axis=1)
+    V = np.linalg.solve(A, rhs[..., None])[..., 0]
+    c = np.rint(V[:, 0]).astype(np.int64)
+    r = np.rint(V[:, 1]).astype(np.int64)
+    inside = (c >= 0) & (c < grad.w) & (r >= 0) & (r < grad.h)
+    inside[inside] &= grad.valid[r[inside], c[inside]]
+    ii, jj, V = ii[inside], jj[inside], V[inside]
+    if ii.size == 0:
+        return []
+    ti = prof.index(ii, V)
+    tj = prof.index(jj, V)
+    gap = VERTEX_GAP_M / px
+    end = END_LENGTH_M / px
+    max_len = RAY_LENGTH_M / px
+    out: list[_Hypothesis] = []
+    terms = []
+    for s1 in (1.0, -1.0):
+        for s2 in (1.0, -1.0):
+            per_edge = []
+            for line, t, s, other, so in ((ii, ti, s1, jj, s2), (jj, tj, s2, ii, s1)):
+                it = np.clip(np.rint(t).astype(np.int64), 0, prof.next_bad.shape[1] - 1)
+                if s > 0:
+                    length = np.minimum(prof.next_bad[line, it] - t, max_len)
+                    sup, sig, _ = prof.mean(line, t + gap, t + length)
+                    e, _, ec = prof.mean(line, t - end, t - gap)
+                else:
+                    length = np.minimum(t - prof.prev_bad[line, it], max_len)
+                    sup, sig, _ = prof.mean(line, t - length, t - gap)
+                    e, _, ec = prof.mean(line, t + gap, t + end)
+                # signed support is along the line's normal; make it along the inward normal
+                inward = so * np.einsum("ij,ij->i", N[line], prof.dirs[other])
+                per_edge.append((length, sup, np.where(ec > 5, e, 0.0), np.sign(sig * inward)))
+            (l1, a1, e1, g1), (l2, a2, e2, g2) = per_edge
+            outer = 0.6 * np.minimum(a1, a2) + 0.2 * (a1 + a2)
+            endv = np.maximum(e1, e2)
+            d1 = s1 * prof.dirs[ii]
+            d2 = s2 * prof.dirs[jj]
+            inner, width = _inner_from_lines(prof, angles, V, d1, d2, ii, jj, l1, l2, px)
+            score = outer + INNER_W * inner - END_W * endv
+            ok = np.minimum(l1, l2) >= 0.06 / px
+            terms.append(
+                (s1, s2, l1, l2, outer, endv, g1, g2, inner, width, np.where(ok, score, -9))
+            )
+    flat = np.concatenate([t[-1] for t in terms])
+    order = np.argsort(-flat)
+    n = len(ii)
+    for q in order:
+        if flat[q] <= -9 or len(out) >= MAX_HYPOTHESES:
+            break
+        k, m = divmod(int(q), n)
+        s1, s2, l1, l2, outer, endv, g1, g2, inner, width, _ = terms[k]
+        d1 = s1 * prof.dirs[ii[m]]
+        d2 = s2 * prof.dirs[jj[m]]
+        # one hypothesis per place and orientation (near-duplicate Hough lines)
+        if any(
+            np.linalg.norm(h.vertex - V[m]) < 3.0 and (h.d1 + h.d2) @ (d1 + d2) > 1.8 for h in out
+        ):
+            continue
+        out.append(
+            _Hypothesis(
+                vertex=V[m].copy(),
+                d1=d1,
+                d2=d2,
+                len1=float(l1[m]),
+                len2=float(l2[m]),
+                outer=float(outer[m]),
+                end=float(endv[m]),
+                inner=float(inner[m]),
+                width_px=float(width[m]),
+                sign1=float(g1[m]),
+                sign2=float(g2[m]),
+            )
+        )
+    return out
+
+
+def _coarse(
+    bgr: NDArray[np.uint8], camera: CameraModel, plane_z: float
+) -> tuple[list[_Hypothesis], TopView, _Gradients]:
+    view = top_view(camera, plane_z, COARSE_RES_M, SOURCE_SCALE)
+    small = cv2.resize(
+        bgr,
+        (int(round(camera.width / SOURCE_SCALE)), int(round(camera.height / SOURCE_SCALE))),
+        interpolation=cv2.INTER_AREA,
+    )
+    top = cv2.GaussianBlur(view.render(small), (3, 3), 0)
+    grad = _Gradients(top, view.valid)
+    lo, hi = _canny_thresholds(grad)
+    dx = np.clip(np.rint(8.0 * grad.gx), -32767, 32767).astype(np.int16)
+    dy = np.clip(np.rint(8.0 * grad.gy), -32767, 32767).astype(np.int16)
+    edges = cv2.Canny(dx, dy, 8.0 * lo, 8.0 * hi, L2gradient=True)
+    edges[~grad.valid] = 0
+    px = view.res
+    lines = [ln for ln, _ in oriented_hough(edges, grad.gx, grad.gy, int(0.05 / px), MAX_LINES)]
+    rows, cols = np.nonzero(edges)
+    edge_pts = np.stack([cols, rows], axis=1).astype(np.float64)
+    lines = _refit_to_edges(lines, edge_pts)
+    # the cheap outer-edge terms on every candidate, then the full score on the best few
+    hyps = _candidates(lines, grad, px)
+    centre = view.base_to_view(
+        back_project_to_plane(
+            camera,
+            np.array([[(camera.width - 1) / 2, (camera.height - 1) / 2]]),
+            camera.base_from_camera,
+            plane_z,
+        )[0, :2]
+    )
+    for h in hyps:
+        if h.inner < 0.5:  # the inner edge may be too weak to be a Hough line: sample it
+            inner_lines, width_lines = h.inner, h.width_px
+            _score_inner(grad, h, px)
+            if inner_lines >= h.inner:
+                h.inner, h.width_px = inner_lines, width_lines
+        _score_seam(grad, h, px)
+        _score_walls(grad, view, h, px)
+        _score_material(grad, h, px)
+        _score_seam_out(grad, view, h, px)
+        off_centre = max(0.0, float(np.linalg.norm(h.vertex - centre)) * px - 0.22)
+        h.score = (
+            h.outer
+            + INNER_W * h.inner
+            + SEAM_W * h.seam
+            - SEAM_OUT_W * h.seam_out
+            - END_W * h.end
+            + WALL_W * h.walls
+            - MATERIAL_W * h.material
+            + STEP_W * h.step
+            - 2.0 * off_centre
+        )
+    hyps.sort(key=lambda h: h.score, reverse=True)
+    return hyps, view, grad
+
+
+# --------------------------------------------------------------------------------------------
+# full-resolution refinement
+
+
+def _edge_channel(
+    bgr: NDArray[np.uint8], uv: Array, colour_dir: Array, margin: int = 16
+) -> tuple[NDArray[np.float32], Array]:
+    """The image around the samples ``uv`` projected onto ``colour_dir`` (the inside minus
+    outside colour of the edge, so the step is largest and rises inward) and smoothed
+    (σ = 1 px). Returns (ROI image, ROI origin [u0, v0])."""
+    h, w = bgr.shape[:2]
+    u0 = int(max(np.floor(uv[:, 0].min()) - margin, 0))
+    v0 = int(max(np.floor(uv[:, 1].min()) - margin, 0))
+    u1 = int(min(np.ceil(uv[:, 0].max()) + margin, w))
+    v1 = int(min(np.ceil(uv[:, 1].max()) + margin, h))
+    roi = bgr[v0:v1, u0:u1].astype(np.float32)
+    proj = cv2.transform(roi, colour_dir.reshape(1, 3).astype(np.float32))
+    out: NDArray[np.float32] = cv2.GaussianBlur(proj, (0, 0), 1.0)
+    return out, np.array([u0, v0], dtype=np.float64)
+
+
+def _refine_edge(
+    bgr: NDArray[np.uint8],
+    colour_dir: Array,
+    camera: CameraModel,
+    view: TopView,
+    vertex_b: Array,
+    d_b: Array,
+    n_in_b: Array,
+    length_m: float,
+    band_m: float,
+    passes: int = 2,
+) -> tuple[Line2, Array, float] | None:
+    """Fit one outer edge in undistorted pixels from sub-pixel steps along its normals.
+
+    ``vertex_b``, ``d_b`` (along the member) and ``n_in_b`` (inward) are base-plane xy;
+    ``band_m`` is the predicted wall band outside the edge (the search never reaches it).
+    Returns (line in undistorted px, its inlier edge points, inlier fraction).
+    """
+    z = view.plane_z
+    t = np.arange(VERTEX_GAP_M, length_m, 0.0015)
+    if len(t) < 10:
+        return None
+    pts_b = vertex_b + t[:, None] * d_b
+    base = np.column_stack([pts_b, np.full(len(t), z)])
+    ahead = np.column_stack([pts_b + 0.001 * n_in_b, np.full(len(t), z)])
+    uv = camera.project_base(base)
+    uv_in = camera.project_base(ahead)
+    nrm = uv_in - uv
+    scale = np.linalg.norm(nrm, axis=1)  # px per mm across the edge
+    nrm = nrm / scale[:, None]
+    inside = (
+        (uv[:, 0] > 8)
+        & (uv[:, 1] > 8)
+        & (uv[:, 0] < camera.width - 9)
+        & (uv[:, 1] < camera.height - 9)
+    )
+    uv, nrm, scale = uv[inside], nrm[inside], scale[inside]
+    if len(uv) < 10:
+        return None
+    band_px = float(np.median(band_m * 1e3 * scale))
+    reach_out = 5.0 if band_px < 2.5 else min(5.0, band_px - 1.5)
+    lo, hi = -reach_out, 5.0
+    chan, origin = _edge_channel(bgr, uv, colour_dir)
+    line = None
+    for _ in range(passes):
+        edge, _, _ = subpixel_edges_along_normals(
+            chan, uv - origin, nrm, lo, hi, step=0.5, sign=1.0, min_strength=1.0
+        )
+        if len(edge) < 10:
+            return None
+        und = camera.undistort_pixels(edge + origin)
+        line, inl = fit_line_robust(und, threshold=1.5)
+        frac = float(inl.mean()) * len(edge) / len(uv)
+        # second pass: re-centre the samples on the fitted line (distorted back), narrow window
+        foot = np.array([line.foot(p) for p in camera.undistort_pixels(uv)])
+        uv = camera.distort_pixels(foot)
+        lo, hi = -min(2.5, reach_out), 2.5
+    assert line is not None
+    return line, und[inl], frac
+
+
+def locate_corner(
+    image_bgr: NDArray[np.uint8], camera: CameraModel, plane_z: float
+) -> CornerResult:
+    """Find the frame's outer corner (top face, plane z = ``plane_z``) in a fixed-camera image.
+
+    Raises InputError for bad input and NothingFoundError when no corner is found with
+    confidence (no corner rather than a wrong one).
+    """
+    import time
+
+    t_start = time.perf_counter()
+    bgr = _bgr_checked(image_bgr, camera)
+    if not np.isfinite(plane_z):
+        raise InputError(f"--plane-z: expected a finite height in metres, got {plane_z}")
+    hyps, view, grad = _coarse(bgr, camera, plane_z)
+    t_coarse = time.perf_counter()
+    if not hyps or hyps[0].score < 0.8:
+        raise NothingFoundError("no window corner found in the image")
+    best = hyps[0]
+    px = view.res
+    # runner-up at a different place: a close second elsewhere means we cannot tell
+    runner = next(
+        (h for h in hyps[1:] if np.linalg.norm(h.vertex - best.vertex) * px > 0.010), None
+    )
+    margin = best.score - (runner.score if runner is not None else 0.0)
+
+    # --- refine at full resolution ------------------------------------------------------
+    v_b = view.view_to_base(best.vertex)
+    d1_b = _dir_to_base(view, best.d1)
+    d2_b = _dir_to_base(view, best.d2)
+    nadir = view.camera_centre[:2]
+    k = view.table_shift()
+    fits = []
+    for member, d_b, n_b, length in (
+        (1, d1_b, d2_b, best.len1 * px),
+        (2, d2_b, d1_b, best.len2 * px),
+    ):
+        dist = float((nadir - v_b) @ (-n_b))
+        band = max(dist, 0.0) * k
+        w = best.width_px
+        t1 = max(best.len1 if member == 1 else best.len2, 0.03 / px)
+        c_in = _strip_median(grad, best, member, VERTEX_GAP_M / px, t1, 1.5, 3.0)
+        c_out = _strip_median(grad, best, member, VERTEX_GAP_M / px, t1, -3.0, -1.5)
+        cdir = c_in - c_out
+        if not np.all(np.isfinite(cdir)) or np.linalg.norm(cdir) < 1e-3:
+            cdir = np.array([1.0, 1.0, 1.0]) * (best.sign1 if member == 1 else best.sign2)
+        cdir = cdir / np.linalg.norm(cdir)
+        del w
+        fit = _refine_edge(bgr, cdir, camera, view, v_b, d_b, n_b, length, band)
+        if fit is None:
+            raise NothingFoundError("corner edges too short or too weak to measure")
+        fits.append(fit)
+    (la, _, fa), (lb, _, fb) = fits
+    v_und = intersect(la, lb)
+    if v_und is None:
+        raise NothingFoundError("the two frame edges are parallel")
+    corner_px = camera.distort_pixels(v_und[None])[0]
+    T = camera.base_from_camera
+    assert T is not None
+    corner_base = back_project_to_plane(camera, corner_px[None], T, plane_z)[0]
+
+    # directions on the plane from the refined lines: back-project two points of each
+    dirs = []
+    for line, d_guess in ((la, d1_b), (lb, d2_b)):
+        p0 = v_und + 40.0 * line.direction
+        p1 = v_und - 40.0 * line.direction
+        q = back_project_to_plane(camera, camera.distort_pixels(np.stack([p0, p1])), T, plane_z)
+        d = q[0, :2] - q[1, :2]
+        d /= np.linalg.norm(d)
+        dirs.append(d if d @ d_guess > 0 else -d)
+    seam = dirs[0] + dirs[1]
+    seam /= np.linalg.norm(seam)
+    ortho_err = abs(float(np.degrees(np.arccos(np.clip(dirs[0] @ dirs[1], -1, 1)))) - 90.0)
+    shift = float(np.linalg.norm(corner_base[:2] - v_b))
+    t_end = time.perf_counter()
+
+    # --- confidence ---------------------------------------------------------------------
+    conf = float(
+        np.clip(best.outer, 0, 1)
+        * np.clip(0.4 + best.inner, 0, 1)
+        * np.clip(min(fa, fb) / 0.6, 0, 1)
+        * np.clip(1.0 - (ortho_err - 1.5) / 3.0, 0, 1)
+        * np.clip(1.0 - (shift - 0.004) / 0.008, 0, 1)
+        * np.clip(margin / 0.5, 0, 1) ** 0.5
+    )
+    if conf < MIN_CONFIDENCE:
+        raise NothingFoundError(f"corner not certain enough (confidence {conf:.2f})")
+
+    w_m = best.width_px * px
+    lines_px = {
+        "edge_a": _polyline_px(camera, corner_base[:2], dirs[0], best.len1 * px, plane_z),
+        "edge_b": _polyline_px(camera, corner_base[:2], dirs[1], best.len2 * px, plane_z),
+        "inner_a": _polyline_px(
+            camera,
+            corner_base[:2] + w_m * dirs[1] + w_m * dirs[0],
+            dirs[0],
+            max(best.len1 * px - w_m, 0.01),
+            plane_z,
+        ),
+        "inner_b": _polyline_px(
+            camera,
+            corner_base[:2] + w_m * dirs[0] + w_m * dirs[1],
+            dirs[1],
+            max(best.len2 * px - w_m, 0.01),
+            plane_z,
+        ),
+        "seam": _polyline_px(camera, corner_base[:2], seam, w_m * np.sqrt(2), plane_z),
+    }
+    return CornerResult(
+        corner_px=corner_px,
+        corner_base_m=corner_base,
+        seam_direction_base=seam,
+        confidence=conf,
+        profile_width_m=w_m,
+        lines_px=lines_px,
+        timings_ms={
+            "coarse": 1e3 * (t_coarse - t_start),
+            "refine": 1e3 * (t_end - t_coarse),
+            "total": 1e3 * (t_end - t_start),
+        },
+    )
+
+
+def _dir_to_base(view: TopView, d_view: Array) -> Array:
+    """A top-view direction as a unit base-frame xy direction (the view flips y)."""
+    d = np.array([d_view[0], -d_view[1]])
+    out: Array = d / np.linalg.norm(d)
+    return out
+
+
+def _polyline_px(
+    camera: CameraModel, start: Array, d: Array, length: float, plane_z: float, n: int = 24
+) -> Array:
+    t = np.linspace(0.0, length, n)
+    pts = np.column_stack([start + t[:, None] * d, np.full(n, plane_z)])
+    out: Array = camera.project_base(pts)
+    return out
+
+
+def draw_corner(image: NDArray[np.uint8], result: CornerResult) -> NDArray[np.uint8]:
+    """A copy of ``image`` (BGR) with the found edges, seam and corner drawn, for reports."""
+    out = image.copy() if image.ndim == 3 else cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    colours = {
+        "edge_a": (0, 200, 255),
+        "edge_b": (0, 200, 255),
+        "inner_a": (255, 160, 0),
+        "inner_b": (255, 160, 0),
+        "seam": (0, 0, 255),
+    }
+    for name, poly in result.lines_px.items():
+        ok = np.all(np.isfinite(poly), axis=1)
+        if ok.sum() < 2:
+            continue
+        pts = np.round(poly[ok] * 16).astype(np.int32)
+        cv2.polylines(out, [pts], False, colours.get(name, (0, 255, 0)), 2, cv2.LINE_AA, shift=4)
+    c = np.round(result.corner_px * 16).astype(np.int32)
+    cv2.circle(out, (int(c[0]), int(c[1])), 8 * 16, (0, 0, 255), 2, cv2.LINE_AA, shift=4)
+    label = f"conf {result.confidence:.2f}"
+    cv2.putText(
+        out,
+        label,
+        (int(result.corner_px[0]) + 12, int(result.corner_px[1]) - 12),
+        cv2.FONT_HERSHEY_SIMPLEX,
+        0.7,
+        (0, 0, 255),
+        2,
+        cv2.LINE_AA,
+    )
+    return out
