@@ -61,61 +61,71 @@ def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint
             raise InputError(f"{source}: expected a binary (one-channel) mask, got colour pixels")
     if m.ndim != 2 or m.size == 0:
         raise InputError(f"{source}: expected a 2-D mask image, got shape {m.shape}")
-    levels = np.unique(m)
-    if levels.size > 2:
+    top = m.max()
+    seam = m != 0
+    n_seam = int(np.count_nonzero(seam))
+    if n_seam and int(np.count_nonzero(m == top)) != n_seam:
+        levels = np.unique(m)  # only on the error path: np.unique is slow on a full image
+        shown = ", ".join(str(v) for v in levels[:5]) + (", ..." if levels.size > 5 else "")
         raise InputError(
-            f"{source}: expected a binary mask (2 levels), got {levels.size} levels "
-            f"({', '.join(str(v) for v in levels[:5])}{', ...' if levels.size > 5 else ''})"
+            f"{source}: expected a binary mask (2 levels), got {levels.size} levels ({shown})"
         )
-    if levels.size < 2 or levels[0] != 0:
+    if n_seam == 0 or n_seam == m.size or m.min() != 0:
+        level = "0" if n_seam == 0 else str(top)
         raise InputError(
             f"{source}: expected a binary mask with background 0 and seam pixels, got only "
-            f"the level{'s' if levels.size > 1 else ''} {', '.join(str(v) for v in levels)}"
+            f"the level {level}"
         )
-    return (m != 0).astype(np.uint8)
+    return seam.astype(np.uint8)
 
 
-def blobs(binary: NDArray[np.uint8]) -> tuple[NDArray[np.int32], list[Blob]]:
-    """Connected components (8-connected) with their size and shape."""
-    n, labels, stats, centroids = cv2.connectedComponentsWithStats(binary, connectivity=8)
+@dataclass(frozen=True)
+class Component:
+    """A blob's pixels, holes filled, in a crop with a background margin."""
+
+    blob: Blob
+    crop: NDArray[np.uint8]  # 0/1
+    origin: tuple[int, int]  # image pixel of crop[0, 0]
+    holes: int
+
+
+def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
+    """The mask's blobs (8-connected), each filled (holes closed) in its own crop.
+
+    Outer borders and holes come from one ``cv2.findContours`` (RETR_CCOMP); drawing an outer
+    border filled gives the blob with its holes closed, which is what the outline needs.
+    """
     h_img, w_img = binary.shape
-    out: list[Blob] = []
-    for label in range(1, n):
-        x, y, w, h, area = (int(v) for v in stats[label])
-        if area >= 3:
-            ys, xs = np.nonzero(labels[y : y + h, x : x + w] == label)
-            pts = np.stack([xs + x, ys + y], axis=1).astype(np.float32)
-            (_, _), (rw, rh), _ = cv2.minAreaRect(pts)
+    contours, hierarchy = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if hierarchy is None:
+        return []
+    parents = hierarchy[0][:, 3]
+    holes = np.bincount(parents[parents >= 0], minlength=len(contours))
+    out: list[Component] = []
+    for idx in np.flatnonzero(parents < 0):
+        c = contours[idx]
+        x, y, w, h = cv2.boundingRect(c)
+        crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
+        cv2.drawContours(crop, [c], -1, 1, thickness=cv2.FILLED, offset=(pad - x, pad - y))
+        area = int(np.count_nonzero(crop))
+        m = cv2.moments(crop, binaryImage=True)
+        centroid = (m["m10"] / m["m00"] + x - pad, m["m01"] / m["m00"] + y - pad)
+        if len(c) >= 2:
+            (_, _), (rw, rh), _ = cv2.minAreaRect(c)
             length = float(max(rw, rh)) + 1.0  # pixel centres -> pixel extents
         else:
-            length = float(max(w, h))
-        touches = x == 0 or y == 0 or x + w == w_img or y + h == h_img
-        out.append(
-            Blob(
-                label=label,
-                area_px=area,
-                bbox=(x, y, w, h),
-                centroid_px=(float(centroids[label][0]), float(centroids[label][1])),
-                length_px=length,
-                width_px=area / max(length, 1.0),
-                touches_border=touches,
-            )
+            length = 1.0
+        blob = Blob(
+            label=int(idx),
+            area_px=area,
+            bbox=(x, y, w, h),
+            centroid_px=(float(centroid[0]), float(centroid[1])),
+            length_px=length,
+            width_px=area / max(length, 1.0),
+            touches_border=x == 0 or y == 0 or x + w == w_img or y + h == h_img,
         )
-    return labels, out
-
-
-def fill_holes(component: NDArray[np.uint8]) -> tuple[NDArray[np.uint8], int]:
-    """Fill the holes of one component; returns the filled 0/1 image and the hole count."""
-    contours, hierarchy = cv2.findContours(component, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
-    if hierarchy is None:
-        return component, 0
-    holes = int(np.sum(hierarchy[0][:, 3] >= 0))
-    if holes == 0:
-        return component, 0
-    filled = np.zeros_like(component)
-    outer = [c for c, h in zip(contours, hierarchy[0], strict=True) if h[3] < 0]
-    cv2.drawContours(filled, outer, -1, 1, thickness=cv2.FILLED)
-    return filled, holes
+        out.append(Component(blob, crop, (x - pad, y - pad), int(holes[idx])))
+    return out
 
 
 @dataclass(frozen=True)
@@ -130,28 +140,32 @@ class Outline:
     on_border: NDArray[np.bool_]
 
 
-def outline(component: NDArray[np.uint8], sigma: float = 0.7) -> Outline:
-    """Sub-pixel outer outline of a hole-free 0/1 component image.
+def outline(
+    crop: NDArray[np.uint8],
+    origin: tuple[int, int],
+    image_size: tuple[int, int],
+    sigma: float = 0.7,
+) -> Outline:
+    """Sub-pixel outer outline of a hole-free 0/1 component.
 
-    The component is cropped to its bounding box with a margin and padded, so a blob the image
-    border cuts still gets a closed outline: it runs along the image edge (u = -0.5 or W - 0.5,
-    v likewise), which is where the cut is.
+    ``crop`` holds the component with a background margin; its pixel (0, 0) is the image's
+    pixel ``origin`` = (x0, y0), which may lie outside the image (a margin beyond the border).
+    The image's ``image_size`` = (W, H). A blob the image border cuts still gets a closed
+    outline: it runs along the image edge (u = -0.5 or W - 0.5, v likewise), where the cut is.
     """
     from skimage.measure import find_contours
 
-    h_img, w_img = component.shape
-    ys, xs = np.nonzero(component)
-    pad = 4
-    x0, x1 = int(xs.min()) - pad, int(xs.max()) + pad + 1
-    y0, y1 = int(ys.min()) - pad, int(ys.max()) + pad + 1
+    w_img, h_img = image_size
+    x0, y0 = origin
+    x1, y1 = x0 + crop.shape[1], y0 + crop.shape[0]
     sx0, sy0 = max(x0, 0), max(y0, 0)
     sx1, sy1 = min(x1, w_img), min(y1, h_img)
-    sub = component[sy0:sy1, sx0:sx1].astype(np.float32)
+    sub = crop[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0].astype(np.float32)
     if sigma > 0:
         # Replicating the edge lets a strip the image cuts run on straight past the border,
         # so the smoothing does not round the cut; inside the image the margin is background.
         sub = cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
-    field = np.zeros((y1 - y0, x1 - x0), np.float32)
+    field = np.zeros(crop.shape, np.float32)
     field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
     # Outside the image the field is 0; the 0.5 level then crosses halfway between the last
     # image pixel and the first outside one: exactly the image edge.

@@ -15,10 +15,6 @@ from scipy.spatial import ConvexHull, QhullError
 Array = NDArray[np.float64]
 
 
-def _cross(o: Array, a: Array, b: Array) -> float:
-    return float((a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0]))
-
-
 def farthest_pair(points: Array) -> tuple[int, int, float]:
     """Indices (i, j) into ``points`` (n, 2) of the farthest pair, and their distance.
 
@@ -36,21 +32,26 @@ def farthest_pair(points: Array) -> tuple[int, int, float]:
         proj = centred @ axis
         i, j = int(np.argmin(proj)), int(np.argmax(proj))
         return i, j, float(np.linalg.norm(p[i] - p[j]))
-    h = p[hull]
-    m = len(h)
-    best = (0, 0, -1.0)
+    # plain floats: the sweep is a short scalar loop, and numpy indexing would dominate it
+    xs = p[hull, 0].tolist()
+    ys = p[hull, 1].tolist()
+    m = len(xs)
+
+    def area2(i: int, j: int, k: int) -> float:  # twice the triangle's area, unsigned
+        return abs((xs[j] - xs[i]) * (ys[k] - ys[i]) - (ys[j] - ys[i]) * (xs[k] - xs[i]))
+
+    best_i, best_j, best_d2 = 0, 0, -1.0
     k = 1
     for i in range(m):
-        a, b = h[i], h[(i + 1) % m]
-        # advance k while the next vertex is farther from edge (a, b): the antipode of the edge
-        while abs(_cross(a, b, h[(k + 1) % m])) > abs(_cross(a, b, h[k])):
+        i1 = (i + 1) % m
+        # advance k while the next vertex is farther from edge (i, i1): the edge's antipode
+        while area2(i, i1, (k + 1) % m) > area2(i, i1, k):
             k = (k + 1) % m
-        for cand in (i, (i + 1) % m):
-            d = float(np.sum((h[cand] - h[k]) ** 2))
-            if d > best[2]:
-                best = (cand, k, d)
-    i, j, d2 = best
-    return int(hull[i]), int(hull[j]), float(np.sqrt(d2))
+        for cand in (i, i1):
+            d2 = (xs[cand] - xs[k]) ** 2 + (ys[cand] - ys[k]) ** 2
+            if d2 > best_d2:
+                best_i, best_j, best_d2 = cand, k, d2
+    return int(hull[best_i]), int(hull[best_j]), float(np.sqrt(best_d2))
 
 
 def farthest_pair_brute(points: Array) -> tuple[int, int, float]:

@@ -29,13 +29,14 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
 from app.errors import InputError, NothingFoundError
-from app.vision.seam_contour import Blob, Outline, binarize, blobs, fill_holes, outline
+from app.vision.seam_contour import Component, Outline, binarize, components, outline
 from app.vision.seam_ends import farthest_pair
 
 Array = NDArray[np.float64]
@@ -186,11 +187,15 @@ def _refine(
     # Judge bulges against a reference that cannot follow them: the spine smoothed over a
     # few strip widths. (The spine itself may have been pulled towards a bulge, and then the
     # bulge looks like the strip widening on both sides.)
-    seg = spine[lo : hi + 1]
-    sigma_ref = max(20.0, 3.0 * float(np.median(width))) / h
-    ref = np.stack([gaussian_filter1d(seg[:, i], sigma_ref, mode="nearest") for i in (0, 1)], 1)
-    delta = np.einsum("ij,ij->i", seg - ref, normal[lo : hi + 1])
-    mid = _robust_mid(d1 + delta, d2 + delta, width, opts) - delta
+    w_med = float(np.median(width))
+    tol = max(0.8, 0.1 * w_med)
+    mid = (d1 + d2) / 2
+    if np.any(width - gaussian_filter1d(width, max(6.0, 1.5 * w_med) / h, mode="nearest") > tol):
+        seg = spine[lo : hi + 1]
+        sigma_ref = max(20.0, 3.0 * w_med) / h
+        ref = np.stack([gaussian_filter1d(seg[:, i], sigma_ref, mode="nearest") for i in (0, 1)], 1)
+        delta = np.einsum("ij,ij->i", seg - ref, normal[lo : hi + 1])
+        mid = _robust_mid(d1 + delta, d2 + delta, width, opts) - delta
     mid = gaussian_filter1d(mid, opts.offset_sigma_px / h, mode="nearest")
     new = spine[lo : hi + 1] + normal[lo : hi + 1] * mid[:, None]
     return new, width
@@ -337,53 +342,50 @@ def strip_centerline(ol: Outline, opts: PathOptions) -> _Strip:
 
 
 def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int]:
-    """Join the first (main) piece with pieces that continue it across short breaks."""
+    """Join the first (main) piece with pieces that continue it across short breaks.
+
+    A piece continues the line when its near end is within ``join_gap_px`` of one of the
+    line's ends and the piece as a whole lies ahead of that end, along its tangent (its
+    middle within ``join_angle_deg`` of the tangent). A short piece's own end tangent is
+    not trusted: a piece two widths long has poorly defined sides.
+    """
     line = pieces[0].centerline
     rest = list(pieces[1:])
     joined = 1
-    cos_max = np.cos(np.deg2rad(opts.join_angle_deg))
+    cos_max = float(np.cos(np.deg2rad(opts.join_angle_deg)))
+    look = min(len(line) - 1, 8)
     while rest:
         best: tuple[float, int, Array] | None = None
         for idx, other in enumerate(rest):
+            middle = other.centerline[len(other.centerline) // 2]
             for at_end in (False, True):
                 end = line[-1] if at_end else line[0]
-                out_dir = end - (line[-6] if at_end else line[5])
+                out_dir = end - (line[-1 - look] if at_end else line[look])
                 out_dir /= max(float(np.linalg.norm(out_dir)), 1e-12)
-                for flip in (False, True):
-                    cand = other.centerline[::-1] if flip else other.centerline
-                    start = cand[0]
-                    gap = start - end
-                    dist = float(np.linalg.norm(gap))
-                    if dist > opts.join_gap_px or dist < 1e-9:
-                        continue
-                    cand_dir = cand[5] - cand[0] if len(cand) > 5 else cand[-1] - cand[0]
-                    cand_dir /= max(float(np.linalg.norm(cand_dir)), 1e-12)
-                    lateral = abs(float(gap[0] * out_dir[1] - gap[1] * out_dir[0]))
-                    if (
-                        float(np.dot(gap / dist, out_dir)) < cos_max
-                        or float(np.dot(cand_dir, out_dir)) < cos_max
-                        or lateral > max(pieces[0].width, 4.0)
-                    ):
-                        continue
-                    if best is None or dist < best[0]:
-                        merged = (
-                            np.concatenate([line, cand])
-                            if at_end
-                            else np.concatenate([cand[::-1], line])
-                        )
-                        best = (dist, idx, merged)
+                cand = other.centerline
+                if np.linalg.norm(cand[-1] - end) < np.linalg.norm(cand[0] - end):
+                    cand = cand[::-1]
+                dist = float(np.linalg.norm(cand[0] - end))
+                ahead = middle - end
+                reach = float(np.linalg.norm(ahead))
+                if dist > opts.join_gap_px or reach < 1e-9:
+                    continue
+                if float(np.dot(ahead / reach, out_dir)) < cos_max:
+                    continue
+                if best is None or dist < best[0]:
+                    merged = (
+                        np.concatenate([line, cand])
+                        if at_end
+                        else np.concatenate([cand[::-1], line])
+                    )
+                    best = (dist, idx, merged)
         if best is None:
             break
         line = best[2]
         rest.pop(best[1])
         joined += 1
+        look = min(len(line) - 1, 8)
     return resample(line, opts.spacing_px), joined
-
-
-def _component_outline(labels: NDArray[np.int32], blob: Blob) -> tuple[Outline, int]:
-    comp = (labels == blob.label).astype(np.uint8)
-    comp, holes = fill_holes(comp)
-    return outline(comp, 0.7), holes
 
 
 def centerline_from_mask(
@@ -398,50 +400,53 @@ def centerline_from_mask(
     start = time.perf_counter()
     opts = options or PathOptions()
     binary = binarize(np.asarray(mask), source)
-    labels, found = blobs(binary)
+    size = (binary.shape[1], binary.shape[0])
+    found = components(binary)
     ignored: list[dict[str, Any]] = []
-    seams: list[Blob] = []
-    for b in found:
+    seams: list[Component] = []
+    for comp in found:
+        b = comp.blob
         if b.area_px < opts.min_area_px:
             ignored.append(b.summary("too small"))
         elif b.length_px < opts.min_length_px or b.elongation < opts.min_elongation:
             ignored.append(b.summary("not elongated"))
         else:
-            seams.append(b)
+            seams.append(comp)
     if not seams:
-        largest = max(found, key=lambda b: b.area_px)
+        largest = max((c.blob for c in found), key=lambda b: b.area_px)
         raise NothingFoundError(
             f"{source}: no seam: the largest blob is {largest.area_px} px, "
             f"{largest.length_px:.0f} px long, elongation {largest.elongation:.1f} (a seam "
             f"needs >= {opts.min_area_px} px, >= {opts.min_length_px:.0f} px long, "
             f"elongation >= {opts.min_elongation})"
         )
-    seams.sort(key=lambda b: b.area_px, reverse=True)
+    seams.sort(key=lambda c: c.blob.area_px, reverse=True)
     strips: list[_Strip] = []
     holes_total = 0
-    used: list[Blob] = []
-    for b in seams:
-        ol, holes = _component_outline(labels, b)
+    used: list[Component] = []
+    for comp in seams:
+        ol = outline(comp.crop, comp.origin, size, opts.outline_sigma_px)
         try:
             strip = strip_centerline(ol, opts)
         except NothingFoundError:
             if not strips:
                 raise
-            ignored.append(b.summary("not a strip"))
+            ignored.append(comp.blob.summary("not a strip"))
             continue
         strips.append(strip)
-        used.append(b)
-        holes_total += holes
+        used.append(comp)
+        holes_total += comp.holes
     line, pieces = _join(strips, opts) if len(strips) > 1 else (strips[0].centerline, 1)
     # pieces not joined to the main one are other seams or clutter: report them
-    if pieces < len(strips):
-        kept = {id(s) for s in strips}  # the join does not say which; report by arc cover
-        del kept
-        covered = line
-        for b, st in zip(used[1:], strips[1:], strict=True):
-            d = np.min(np.linalg.norm(covered[None, :, :] - st.centerline[::10, None, :], axis=2))
-            if d > 1.0:
-                ignored.append(b.summary("another elongated blob, not in line with the seam"))
+    joined: list[Component] = [used[0]]
+    for comp, st in zip(used[1:], strips[1:], strict=True):
+        if np.min(_distances(st.centerline[::5], line)) > 1.0:
+            ignored.append(comp.blob.summary("another elongated blob, not in line with the seam"))
+        else:
+            joined.append(comp)
+    width = float(np.median([s.width for s in strips[:pieces]]))
+    if len(joined) > 1:
+        line = _bridged_centerline(joined, line, width, size, opts)
     if line[0, 1] > line[-1, 1] or (line[0, 1] == line[-1, 1] and line[0, 0] > line[-1, 0]):
         line = line[::-1].copy()
     length = float(arc_length(line)[-1])
@@ -449,17 +454,75 @@ def centerline_from_mask(
         raise NothingFoundError(f"{source}: no seam: the centerline is only {length:.1f} px long")
     if not _is_simple(line):
         raise InputError(f"{source}: expected one seam strip, got a blob whose centerline crosses")
-    touches = any(b.touches_border for b in used[:pieces])
+    touches = any(c.blob.touches_border for c in joined)
     return SeamPath(
         centerline_px=line,
         length_px=length,
-        width_px=float(np.median([s.width for s in strips[:pieces]])),
+        width_px=width,
         touches_border=bool(touches),
         holes_filled=holes_total,
         pieces=pieces,
         blobs_ignored=ignored,
         ms=(time.perf_counter() - start) * 1e3,
     )
+
+
+def _bridged_centerline(
+    joined: list[Component], line: Array, width: float, size: tuple[int, int], opts: PathOptions
+) -> Array:
+    """Centerline of a broken seam as one strip: the pieces with their gaps bridged.
+
+    Each piece alone is poor near its broken ends (a short piece has no clear sides), so the
+    gaps are closed by a strip of the seam's width along the joined line, and the whole is
+    measured again. Only the gaps are drawn: inside the pieces the mask is the evidence.
+    """
+    pad = int(np.ceil(width)) + 4
+    lo = np.floor(line.min(axis=0)).astype(int) - pad
+    hi = np.ceil(line.max(axis=0)).astype(int) + pad
+    for c in joined:
+        lo = np.minimum(lo, c.origin)
+        hi = np.maximum(hi, np.array(c.origin) + c.crop.shape[::-1])
+    canvas = np.zeros((int(hi[1] - lo[1]), int(hi[0] - lo[0])), np.uint8)
+    for c in joined:
+        y0, x0 = c.origin[1] - lo[1], c.origin[0] - lo[0]
+        region = canvas[y0 : y0 + c.crop.shape[0], x0 : x0 + c.crop.shape[1]]
+        np.maximum(region, c.crop, out=region)
+    local = line - lo
+    ij = np.clip(np.rint(local).astype(int), 0, np.array(canvas.shape[::-1]) - 1)
+    in_gap = canvas[ij[:, 1], ij[:, 0]] == 0
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], in_gap.astype(np.int8), [0]])))
+    thickness = max(1, int(round(width)))
+    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
+        if i0 == 0 or i1 == len(local):
+            continue  # the tips lie on the outline and may round to a background pixel
+        seg = local[max(i0 - 1, 0) : min(i1 + 1, len(local))]
+        pts = np.rint(seg * 16).astype(np.int32).reshape(-1, 1, 2)
+        cv2.polylines(canvas, [pts], False, 1, thickness=thickness, lineType=cv2.LINE_8, shift=4)
+    # keep the image's border: a bridge must not run past it
+    w_img, h_img = size
+    x_in = (np.arange(canvas.shape[1]) + lo[0] >= 0) & (np.arange(canvas.shape[1]) + lo[0] < w_img)
+    y_in = (np.arange(canvas.shape[0]) + lo[1] >= 0) & (np.arange(canvas.shape[0]) + lo[1] < h_img)
+    canvas &= (y_in[:, None] & x_in[None, :]).astype(np.uint8)
+    comps = components(canvas, pad=2)
+    if len(comps) != 1:
+        return line  # the bridges did not make one strip: keep the joined pieces
+    ol = outline(
+        comps[0].crop,
+        (comps[0].origin[0] + int(lo[0]), comps[0].origin[1] + int(lo[1])),
+        size,
+        opts.outline_sigma_px,
+    )
+    try:
+        return strip_centerline(ol, opts).centerline
+    except NothingFoundError:
+        return line
+
+
+def _distances(points: Array, line: Array) -> Array:
+    """Distance of each point to the nearest vertex of a densely sampled line."""
+    d, _ = cKDTree(line).query(points)
+    out: Array = np.asarray(d, dtype=np.float64)
+    return out
 
 
 def _is_simple(line: Array) -> bool:
