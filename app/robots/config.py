@@ -97,9 +97,9 @@ class URRTDERobotConfig(_RobotCommon):
     dashboard_port: int = Field(29999, ge=1, le=65535)
     # -1: ur_rtde picks 500 Hz for e-Series, 125 Hz for CB3.
     rtde_frequency_hz: float = -1.0
-    # A refused TCP connect is retried this many times (a controller that is booting);
-    # motion itself is never retried.
-    connect_retries: int = Field(2, ge=0, le=10)
+    # A refused TCP connect is retried this many times (a controller that is still booting);
+    # 0 fails at once. Motion itself is never retried.
+    connect_retries: int = Field(0, ge=0, le=10)
     retry_delay_s: float = Field(1.0, ge=0, le=30)
     # Socket timeout of the dashboard client (s).
     dashboard_timeout_s: float = Field(2.0, gt=0)
