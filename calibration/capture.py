@@ -37,7 +37,14 @@ from app.io_utils import write_image, write_json
 from calibration.boards import Chessboard, pixel_grid_rays, project_board, render_chessboard
 from calibration.camera import CameraModel
 from calibration.handeye import parse_pose, pose_list
-from calibration.se3 import invert, look_at, make_transform, pose_to_matrix, rotvec_to_matrix
+from calibration.se3 import (
+    invert,
+    look_at,
+    make_transform,
+    pose_to_matrix,
+    rotvec_to_matrix,
+    transform_points,
+)
 
 Array = NDArray[np.float64]
 Image = NDArray[np.uint8]
@@ -219,6 +226,18 @@ class SimCalibrationStation:
     def true_corners(self, base_from_flange: Array) -> Array:
         return project_board(self.camera, self.camera_from_board(base_from_flange), self.board)
 
+    def _board_in_view(self, base_from_flange: Array, margin_px: float = 3.0) -> bool:
+        """All squares and a strip of the white border (0.3 square wide) are in the image:
+        ``findChessboardCorners`` fails on a board whose outer squares are cut off."""
+        sq, c, r = self.board.square, self.board.cols, self.board.rows
+        lo, hi_x, hi_y = -1.3 * sq, (c + 0.3) * sq, (r + 0.3) * sq
+        sheet = np.array([[lo, lo, 0], [hi_x, lo, 0], [hi_x, hi_y, 0], [lo, hi_y, 0]])
+        uv = self.camera.project(transform_points(self.camera_from_board(base_from_flange), sheet))
+        return bool(
+            np.all(np.isfinite(uv))
+            and np.all((uv > margin_px) & (uv < np.array(self.camera.size) - 1 - margin_px))
+        )
+
     def targets(self, n: int, distance: float = 0.3, max_tilt_deg: float = 40.0) -> list[Array]:
         """``n`` flange poses whose camera sees the whole board from ``distance``, tilted up to
         ``max_tilt_deg`` and rolled up to ±45°: rotations about many axes, as hand-eye needs."""
@@ -255,21 +274,14 @@ class SimCalibrationStation:
             roll = rotvec_to_matrix([0.0, 0.0, np.radians(self.rng.uniform(-45.0, 45.0))])
             base_from_camera[:3, :3] = base_from_camera[:3, :3] @ roll
             base_from_flange = base_from_camera @ invert(self.flange_from_camera)
-            uv = self.true_corners(base_from_flange)
-            margin = 15.0
-            if np.all(np.isfinite(uv)) and np.all(
-                (uv[:, 0] > margin)
-                & (uv[:, 0] < self.camera.width - 1 - margin)
-                & (uv[:, 1] > margin)
-                & (uv[:, 1] < self.camera.height - 1 - margin)
-            ):
+            if self._board_in_view(base_from_flange):
                 poses.append(base_from_flange)
         return poses
 
 
 def default_station(seed: int = 0, image_noise: float = 2.0) -> SimCalibrationStation:
     """A 640x480 wrist camera with a real lens's distortion, 60 mm off the flange, and the
-    9x6 / 25 mm board lying face up on the table at (0.45, -0.10) m."""
+    9x6 / 20 mm board lying face up on the table at (0.45, -0.10) m."""
     flange_from_camera = make_transform(
         rotvec_to_matrix([0.02, -0.03, np.radians(90)]), [0.035, -0.06, 0.045]
     )
@@ -284,7 +296,7 @@ def default_station(seed: int = 0, image_noise: float = 2.0) -> SimCalibrationSt
     # Face up: the board's z (into the board) points down into the table.
     base_from_board = make_transform(rotvec_to_matrix([np.pi, 0.0, 0.3]), [0.45, -0.10, 0.0])
     return SimCalibrationStation(
-        camera, Chessboard(9, 6, 0.025), base_from_board, image_noise, seed=seed
+        camera, Chessboard(9, 6, 0.02), base_from_board, image_noise, seed=seed
     )
 
 
@@ -315,3 +327,18 @@ def sample_hand_eye(
     ]
     reported = [perturb(T, rng, pose_noise_m, pose_noise_deg) for T in poses]
     return HandEyeSample(reported, corners, station.flange_from_camera, station.base_from_board)
+
+
+def render_board_views(
+    station: SimCalibrationStation, n: int, distance: float = 0.3
+) -> list[tuple[Array, Image]]:
+    """``n`` rendered views of the station's board: (true camera_from_board, image) each.
+
+    The same wrist poses that hand-eye uses give varied board poses for intrinsics tests.
+    """
+    views = []
+    for base_from_flange in station.targets(n, distance=distance):
+        views.append(
+            (station.camera_from_board(base_from_flange), station.render(base_from_flange))
+        )
+    return views

@@ -385,11 +385,17 @@ def load_pointset_file(path: str) -> PointSetInput:
             b.append(parse_vector(pair["base"], 3, f"{w}.base"))
             c.append(parse_vector(pair["camera"], 3, f"{w}.camera"))
         base, cam = np.array(b), np.array(c)
-    clouds = []
-    for key in ("camera_cloud", "base_cloud"):
-        clouds.append(load_cloud(str(p.parent / str(data[key]))) if key in data else None)
-    if (clouds[0] is None) != (clouds[1] is None):
+    if ("camera_cloud" in data) != ("base_cloud" in data):
         raise InputError(f"{p}: expected both camera_cloud and base_cloud, or neither")
+    clouds: list[Any] = []
+    for key in ("camera_cloud", "base_cloud"):
+        if key not in data:
+            clouds.append(None)
+            continue
+        cloud_path = p.parent / str(data[key])
+        if not cloud_path.is_file():
+            raise InputError(f"{p}: {key}: point cloud file {cloud_path} not found")
+        clouds.append(load_cloud(str(cloud_path)))
     if base is None and clouds[0] is None:
         raise InputError(f"{p}: expected point_pairs or both camera_cloud and base_cloud")
     flange = (
