@@ -40,6 +40,8 @@ Array = NDArray[np.float64]
 # surface kinds in Rendered.surface
 NONE, TABLE, FLASH, TOP, LEDGE, OUTER_WALL, INNER_WALL = 0, 1, 2, 3, 4, 5, 6
 SUBSAMPLES = 3  # per axis, for edge pixels
+# linear radiance (0..1 in 4096 steps) to display value 0..255: gamma 2.2
+_GAMMA_LUT = (np.linspace(0.0, 1.0, 4096, dtype=np.float32) ** (1 / 2.2) * 255.0).astype(np.float32)
 
 
 @dataclass
@@ -180,16 +182,18 @@ def _flash_maps(scene: FrameScene) -> list[tuple[F32, F32, F32, F32] | None]:
     return out
 
 
-def _sample(grid: F32, rows: F32, cols: F32) -> F32:
-    """Bilinear lookup of grid at fractional (row, col); 0 outside."""
+def _sample(grid: F32, rows: F32, cols: F32, interpolation: int = cv2.INTER_LINEAR) -> F32:
+    """Bilinear (or ``interpolation``) lookup of grid at fractional (row, col); 0 outside."""
     n = rows.size
     if n == 0:
         return np.zeros(0, dtype=np.float32)
     width = 1024
     pad = (-n) % width
+    rows = rows.astype(np.float32, copy=False)
+    cols = cols.astype(np.float32, copy=False)
     mx = np.concatenate([cols, np.full(pad, -10, np.float32)]).reshape(-1, width)
     my = np.concatenate([rows, np.full(pad, -10, np.float32)]).reshape(-1, width)
-    out = cv2.remap(grid, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    out = cv2.remap(grid, mx, my, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     res: F32 = out.ravel()[:n]
     return res
 
@@ -332,8 +336,9 @@ def _hash_noise(ix: NDArray[np.int64], iy: NDArray[np.int64], seed: int) -> F32:
     return out
 
 
-def _value_noise(x: F32, y: F32, cell: float, seed: int) -> F32:
-    """Smooth lattice noise in [-1, 1] at points (x, y): deterministic in world coordinates."""
+def _value_noise_exact(x: F32, y: F32, cell: float, seed: int) -> F32:
+    """Smooth lattice noise in [-1, 1] at points (x, y), hashing the four lattice nodes of every
+    point (the fallback when the points span too many lattice cells for a node grid)."""
     gx, gy = x / cell, y / cell
     ix, iy = np.floor(gx).astype(np.int64), np.floor(gy).astype(np.int64)
     fx, fy = gx - ix, gy - iy
@@ -344,6 +349,26 @@ def _value_noise(x: F32, y: F32, cell: float, seed: int) -> F32:
     n01 = _hash_noise(ix, iy + 1, seed)
     n11 = _hash_noise(ix + 1, iy + 1, seed)
     out: F32 = (n00 * (1 - fx) + n10 * fx) * (1 - fy) + (n01 * (1 - fx) + n11 * fx) * fy
+    return out
+
+
+def _value_noise(x: F32, y: F32, cell: float, seed: int, max_nodes: int = 3_000_000) -> F32:
+    """Smooth noise in [-1, 1] at points (x, y), deterministic in world coordinates (the
+    lattice is anchored at the origin, so every render of a scene sees the same texture).
+
+    Hashes the lattice nodes covering the points once and interpolates them bicubically with
+    cv2.remap: 5-10x cheaper than hashing four nodes per point.
+    """
+    if x.size == 0:
+        return np.zeros(0, dtype=np.float32)
+    gx, gy = x / np.float32(cell), y / np.float32(cell)
+    ix0, iy0 = int(np.floor(gx.min())) - 2, int(np.floor(gy.min())) - 2
+    nx, ny = int(np.ceil(gx.max())) - ix0 + 3, int(np.ceil(gy.max())) - iy0 + 3
+    if nx * ny > max_nodes or nx > 32000 or ny > 32000:
+        return _value_noise_exact(x, y, cell, seed)
+    jx, jy = np.meshgrid(np.arange(nx, dtype=np.int64) + ix0, np.arange(ny, dtype=np.int64) + iy0)
+    nodes = _hash_noise(jx, jy, seed)
+    out: F32 = np.clip(_sample(nodes, gy - iy0, gx - ix0, cv2.INTER_CUBIC), -1, 1)
     return out
 
 
@@ -539,41 +564,63 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
     light_sum = np.zeros(n, dtype=np.float32)
     spec_sum = np.zeros(n, dtype=np.float32)
     W, H = scene.outer_size
+    # only table/ledge points near the frame can lie in its shadow (lights are >= 1.2 m up,
+    # so a shadow reaches at most ~1.5 profile heights beyond the walls)
+    low_all = np.nonzero((kind == TABLE) | (kind == LEDGE))[0]
+    cr_low = _cross(p[low_all, 0], p[low_all, 1], W, H)
+    reach = 2.0 * scene.profile_height
+    inner_edge = max(lev.hi for lev in scene.all_levels)
+    shadow_candidates = low_all[(cr_low > -reach) & (cr_low < inner_edge + reach)]
+    # component arrays: elementwise maths on contiguous 1-D arrays is ~3x faster than on (N, 3)
+    px, py, pz = (np.ascontiguousarray(p[:, k]) for k in range(3))
+    nx, ny, nz = (np.ascontiguousarray(normal[:, k]) for k in range(3))
+    vx, vy, vz = (np.ascontiguousarray(view[:, k]) for k in range(3))
     for light in scene.lights:
         lp = (frame_from_base[:3, :3] @ light.position_base + frame_from_base[:3, 3]).astype(
             np.float32
         )
-        lv = lp[None, :] - p
-        r2 = np.einsum("ij,ij->i", lv, lv)
-        lv = lv / np.sqrt(r2)[:, None]
-        falloff = light.intensity * (float(lp[2]) ** 2) / r2  # 1 straight below the light
-        ndl = np.clip(np.einsum("ij,ij->i", normal, lv), 0, None)
+        lx, ly, lz = lp[0] - px, lp[1] - py, lp[2] - pz
+        inv_r2 = 1.0 / (lx * lx + ly * ly + lz * lz)
+        inv_r = np.sqrt(inv_r2)
+        lx *= inv_r
+        ly *= inv_r
+        lz *= inv_r
+        ref = float(lp[2]) - scene.profile_height  # 1 on the top face straight below the light
+        falloff = np.float32(light.intensity * ref * ref) * inv_r2
+        ndl = np.maximum(nx * lx + ny * ly + nz * lz, 0)
         # shadows of the frame on the table and ledges: sample the ray to the light at a few
         # heights and test whether it is inside a profile there (light slightly extended)
-        low = np.nonzero((kind == TABLE) | (kind == LEDGE))[0]
+        low = shadow_candidates
         if low.size:
-            lit = np.zeros(low.size, dtype=np.float32)
-            offsets = ((0, 0), (0.03, 0), (0, 0.03), (-0.03, -0.03))
-            for ox_, oy_ in offsets:
-                q0 = p[low]
-                lvv = lp[None, :] + np.array([ox_, oy_, 0], np.float32) - q0
-                blocked = np.zeros(low.size, dtype=bool)
-                for lev in scene.all_levels:
-                    for frac in (0.3, 0.7, 0.999):
-                        zz = lev.z * frac
-                        tt = (zz - q0[:, 2]) / lvv[:, 2]
-                        ok = tt > 1e-6
-                        qx = q0[:, 0] + tt * lvv[:, 0]
-                        qy = q0[:, 1] + tt * lvv[:, 1]
-                        cr = _cross(qx, qy, W, H)
-                        blocked |= ok & (cr >= lev.lo) & (cr < lev.hi)
-                lit += ~blocked
-            ndl[low] *= lit / len(offsets)
+            # soft shadows of the frame on the table and ledges, from one ray per point: where
+            # the ray to the light crosses a profile's top plane (and a lower plane, for rays
+            # that pass through the walls), the signed distance into the ring over the
+            # penumbra width there (light size x height above the point / light height) gives
+            # a smooth occlusion
+            q0 = p[low]
+            lvx, lvy, lvz = lp[0] - q0[:, 0], lp[1] - q0[:, 1], lp[2] - q0[:, 2]
+            inv_lz = 1.0 / lvz
+            occl = np.zeros(low.size, dtype=np.float32)
+            for lev in scene.all_levels:
+                for frac in (0.4, 0.999):
+                    zz = lev.z * frac
+                    tt = (zz - q0[:, 2]) * inv_lz
+                    cr = _cross(q0[:, 0] + tt * lvx, q0[:, 1] + tt * lvy, W, H)
+                    inside = np.minimum(cr - lev.lo, lev.hi - cr)
+                    pen = np.maximum(light.size * (zz - q0[:, 2]) / (lp[2] - zz), 2e-4)
+                    o_ = np.clip(0.5 + inside / pen, 0, 1) * (tt > 1e-6)
+                    occl = np.maximum(occl, o_)
+            ndl[low] *= 1 - occl
         light_sum += ndl * falloff
-        half = lv + view
-        half /= np.linalg.norm(half, axis=-1, keepdims=True)
-        ndh = np.clip(np.einsum("ij,ij->i", normal, half), 0, None)
-        spec_sum += gloss * falloff * ndh**40 * (ndl > 0)
+        hx, hy, hz = lx + vx, ly + vy, lz + vz
+        ndh = np.maximum(nx * hx + ny * hy + nz * hz, 0)
+        ndh /= np.sqrt(hx * hx + hy * hy + hz * hz)
+        n8 = ndh * ndh
+        n8 *= n8
+        n8 *= n8
+        n32 = n8 * n8
+        n32 *= n32
+        spec_sum += gloss * falloff * (n32 * n8) * (ndl > 0)  # Blinn-Phong exponent 40
     # contact occlusion: darker table near the frame's walls, darker wall bottoms
     ao = np.ones(n, dtype=np.float32)
     if tab.size:
@@ -669,13 +716,13 @@ def render(
         noise = rng.uniform(0.5, 3.5)
     img = img * (cos_field**vig_k)[..., None] * (exposure * wb).astype(np.float32)
     # tone: the white profile under direct light maps near 0.9 before gamma
-    img = np.clip(img / 1.25, 0, 1) ** (1 / 2.2) * 255.0
+    img = _GAMMA_LUT[(np.clip(img * np.float32(1 / 1.25), 0, 1) * 4095).astype(np.int16)]
     if blur > 0:
-        img = cv2.GaussianBlur(img.astype(np.float32), (0, 0), blur)
+        img = cv2.GaussianBlur(img, (0, 0), blur)
     if rng is not None and noise > 0:
-        sigma = np.sqrt(noise**2 + 0.05 * noise * img)
-        img = img + rng.standard_normal(img.shape).astype(np.float32) * sigma
-    image = np.clip(np.round(img), 0, 255).astype(np.uint8)
+        sigma = np.sqrt(np.float32(noise**2) + np.float32(0.05 * noise) * img)
+        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
+    image = np.clip(img + np.float32(0.5), 0, 255).astype(np.uint8)
     depth = hits.t.reshape(h, w).astype(np.float32)
     return Rendered(
         image=image,

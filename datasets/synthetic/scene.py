@@ -150,7 +150,8 @@ class Table:
 @dataclass
 class Light:
     position_base: Array  # (3,)
-    intensity: float  # irradiance at 1 m, relative
+    intensity: float  # irradiance on the top face straight below the light, relative
+    size: float = 0.08  # diameter (m): sets the width of the shadows' penumbra
 
 
 @dataclass
@@ -356,10 +357,19 @@ def make_flash(
     s = s0 + np.arange(rows) * cell
     n = n0 + np.arange(cols) * cell
 
-    wav_amp = rng.uniform(0.0, 0.0006)
-    centre = _smooth_noise(rng, s, [0.006, 0.015, 0.04], wav_amp)
+    wav_amp = rng.uniform(0.0, 0.0005)
+    centre = _smooth_noise(rng, s, [0.012, 0.03, 0.07], wav_amp)
+    centre += _smooth_noise(rng, s, [0.0025, 0.004, 0.006], rng.uniform(0.0, 0.0001))  # ripples
     centre -= np.interp(0.0, s, centre)  # the flash starts at the outer vertex
-    half = 0.5 * width * (1.0 + _smooth_noise(rng, s, [0.004, 0.012, 0.03], rng.uniform(0.05, 0.3)))
+    half = (
+        0.5
+        * width
+        * (
+            1.0
+            + _smooth_noise(rng, s, [0.012, 0.03, 0.07], rng.uniform(0.05, 0.3))
+            + _smooth_noise(rng, s, [0.002, 0.0035, 0.005], rng.uniform(0.0, 0.06))
+        )
+    )
     half = np.clip(half, 0.35 * width, None)
     h0 = rng.uniform(*height_range) * (1.0 + _smooth_noise(rng, s, [0.005, 0.02], 0.2))
     h0 = np.clip(h0, 0.15e-3, None)
@@ -398,11 +408,11 @@ def make_flash(
         height = np.maximum(height, bh * np.clip(1.0 - q, 0.0, None) ** 0.5)
 
     # fine roughness of the melt surface (kept positive only where there is flash)
-    grain = rng.normal(0.0, 1.0, size=(rows // 8 + 2, cols // 8 + 2))
+    grain = rng.normal(0.0, 1.0, size=(rows // 16 + 2, cols // 16 + 2))
     import cv2
 
     grain = cv2.resize(grain.astype(np.float32), (cols, rows), interpolation=cv2.INTER_CUBIC)
-    height = height * (1.0 + rough * 0.3 * grain)
+    height = height * (1.0 + rough * 0.2 * grain)
     height[height < FLASH_THRESHOLD_M * 0.5] = 0.0
     return Flash(
         s0=float(s0),
@@ -446,10 +456,11 @@ def _rz(theta: float, t: ArrayLike) -> Array:
 
 def _sample_table(rng: np.random.Generator, cluttered: bool, centre: Array) -> Table:
     kind = rng.choice(["light", "mid", "dark", "wood", "steel"])
+    tint = rng.uniform(0.9, 1.1, 3)  # mostly grey surfaces with a slight tint
     base = {
-        "light": rng.uniform(0.55, 0.8, 3),
-        "mid": rng.uniform(0.25, 0.5, 3),
-        "dark": rng.uniform(0.05, 0.18, 3),
+        "light": rng.uniform(0.55, 0.85) * tint,
+        "mid": rng.uniform(0.25, 0.5) * tint,
+        "dark": rng.uniform(0.05, 0.18) * tint,
         "wood": np.array([0.25, 0.42, 0.6]) * rng.uniform(0.6, 1.2),
         "steel": np.full(3, rng.uniform(0.3, 0.55)) * rng.uniform(0.95, 1.05, 3),
     }[str(kind)]
@@ -467,7 +478,8 @@ def _sample_table(rng: np.random.Generator, cluttered: bool, centre: Array) -> T
     def colour(dark: bool | None = None) -> tuple[float, float, float]:
         if dark is None:
             dark = bool(rng.random() < 0.5)
-        v = rng.uniform(0.02, 0.2, 3) if dark else rng.uniform(0.4, 0.95, 3)
+        v = rng.uniform(0.02, 0.2) if dark else rng.uniform(0.4, 0.95)
+        v = v * rng.uniform(0.75, 1.25, 3) if rng.random() < 0.3 else v * rng.uniform(0.93, 1.07, 3)
         return tuple(float(x) for x in v)  # type: ignore[return-value]
 
     span = 1.2
@@ -618,7 +630,7 @@ def sample_scene(
         pos = np.array(
             [*(centre + rng.uniform(-1.2, 1.2, 2)), rng.uniform(1.2, 2.6)], dtype=np.float64
         )
-        lights.append(Light(pos, float(rng.uniform(0.6, 1.0))))
+        lights.append(Light(pos, float(rng.uniform(0.5, 1.0)), float(rng.uniform(0.02, 0.4))))
     return FrameScene(
         profile_width=pw,
         profile_height=ph,
