@@ -682,23 +682,104 @@ def _edge_channel(
     return out, np.array([u0, v0], dtype=np.float64)
 
 
+@dataclass
+class _EdgeFit:
+    line: Line2  # in undistorted pixels
+    points: Array  # inlier edge points (undistorted px)
+    inlier_fraction: float
+    matched: bool  # the chosen step has top-face colour inside it
+    shift_px: float  # where the chosen step lies from the coarse edge (+ inward)
+
+
+def _cross_profiles(
+    bgr_f: NDArray[np.float32], uv: Array, nrm: Array, offsets: Array
+) -> NDArray[np.float32]:
+    """Colour along the normals: (n samples, m offsets, 3)."""
+    coords = uv[:, None, :] + offsets[None, :, None] * nrm[:, None, :]
+    out: NDArray[np.float32] = cv2.remap(
+        bgr_f,
+        coords[..., 0].astype(np.float32),
+        coords[..., 1].astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_REPLICATE,
+    )
+    return out
+
+
+def _choose_step(
+    profile: Array, offsets: Array, ref: Array, band_px: float
+) -> tuple[float, Array, bool]:
+    """Pick the top-face edge among the intensity steps of the median cross-profile.
+
+    Steps are local maxima of the colour derivative. The top edge is the outermost step
+    whose inside looks like the top face (``ref``) and whose outside does not; a wall
+    bottom, a shadow edge or a table line outside it has wall, shadow or table inside.
+    When a wall band of ``band_px`` is predicted, a matching step that far inside the
+    chosen one is the real top edge (the chosen one was the wall bottom).
+    Returns (offset px, outside colour, matched).
+    """
+    step = offsets[1] - offsets[0]
+    d = np.linalg.norm(profile[2:] - profile[:-2], axis=1) / (2 * step)
+    pos = offsets[1:-1]
+    peak = (d >= np.roll(d, 1)) & (d >= np.roll(d, -1))
+    peak[[0, -1]] = False
+    floor = max(0.2 * float(d.max()), 1.0)
+    cand = np.flatnonzero(peak & (d > floor))
+    if cand.size == 0:
+        return 0.0, profile[0], False
+
+    def colour(lo: float, hi: float) -> Array:
+        m = (offsets >= lo) & (offsets <= hi)
+        out: Array = np.median(profile[m], axis=0) if np.any(m) else profile[0]
+        return out
+
+    matched = []
+    for j in cand:
+        p = float(pos[j])
+        inside = colour(p + 2.0, p + 5.0)
+        outside = colour(p - 5.0, p - 2.0)
+        contrast = float(np.linalg.norm(ref - outside))
+        ok = contrast > 8.0 and float(np.linalg.norm(inside - ref)) < 0.35 * contrast
+        if ok:
+            matched.append((p, outside))
+    if not matched:
+        j = cand[np.argmin(np.abs(pos[cand]))]
+        p = float(pos[j])
+        return p, colour(p - 5.0, p - 2.0), False
+    p, outside = matched[0]  # outermost
+    if band_px > 2.5:
+        # a visible wall: its top edge lies band_px inside its bottom, often as a weak step
+        # (wall and top face of one foil differ only by shading)
+        tol = max(1.5, 0.35 * band_px)
+        near = np.flatnonzero(peak & (np.abs(pos - (p + band_px)) < tol) & (d > 2.0))
+        if near.size:
+            q = float(pos[near[np.argmax(d[near])]])
+            inside = colour(q + 2.0, q + 5.0)
+            wall = colour(q - min(5.0, band_px - 1.0), q - 1.0)
+            contrast = float(np.linalg.norm(ref - wall))
+            if contrast > 8.0 and float(np.linalg.norm(inside - ref)) < 0.5 * contrast:
+                return q, wall, True
+    return p, outside, True
+
+
 def _refine_edge(
     bgr: NDArray[np.uint8],
-    colour_dir: Array,
+    bgr_f: NDArray[np.float32],
     camera: CameraModel,
     view: TopView,
     vertex_b: Array,
     d_b: Array,
     n_in_b: Array,
     length_m: float,
+    width_m: float,
     band_m: float,
-    passes: int = 2,
-) -> tuple[Line2, Array, float] | None:
+) -> _EdgeFit | None:
     """Fit one outer edge in undistorted pixels from sub-pixel steps along its normals.
 
-    ``vertex_b``, ``d_b`` (along the member) and ``n_in_b`` (inward) are base-plane xy;
-    ``band_m`` is the predicted wall band outside the edge (the search never reaches it).
-    Returns (line in undistorted px, its inlier edge points, inlier fraction).
+    ``vertex_b``, ``d_b`` (along the member) and ``n_in_b`` (inward) are base-plane xy from
+    the coarse stage; ``band_m`` is the predicted wall band outside the edge. The median
+    cross-profile decides which nearby step is the top face's edge; then each sample's step
+    is located to sub-pixel and a robust line is fitted.
     """
     z = view.plane_z
     t = np.arange(VERTEX_GAP_M, length_m, 0.0015)
@@ -707,40 +788,51 @@ def _refine_edge(
     pts_b = vertex_b + t[:, None] * d_b
     base = np.column_stack([pts_b, np.full(len(t), z)])
     ahead = np.column_stack([pts_b + 0.001 * n_in_b, np.full(len(t), z)])
+    mid = np.column_stack([pts_b + 0.35 * width_m * n_in_b, np.full(len(t), z)])
     uv = camera.project_base(base)
     uv_in = camera.project_base(ahead)
+    uv_mid = camera.project_base(mid)
     nrm = uv_in - uv
     scale = np.linalg.norm(nrm, axis=1)  # px per mm across the edge
     nrm = nrm / scale[:, None]
+    margin = 30
     inside = (
-        (uv[:, 0] > 8)
-        & (uv[:, 1] > 8)
-        & (uv[:, 0] < camera.width - 9)
-        & (uv[:, 1] < camera.height - 9)
+        (uv[:, 0] > margin)
+        & (uv[:, 1] > margin)
+        & (uv[:, 0] < camera.width - 1 - margin)
+        & (uv[:, 1] < camera.height - 1 - margin)
     )
-    uv, nrm, scale = uv[inside], nrm[inside], scale[inside]
+    uv, nrm, scale, uv_mid = uv[inside], nrm[inside], scale[inside], uv_mid[inside]
     if len(uv) < 10:
         return None
     band_px = float(np.median(band_m * 1e3 * scale))
-    reach_out = 5.0 if band_px < 2.5 else min(5.0, band_px - 1.5)
-    lo, hi = -reach_out, 5.0
-    chan, origin = _edge_channel(bgr, uv, colour_dir)
+    offsets = np.arange(-10.0, 24.0 + 1e-9, 0.5)
+    prof = np.median(_cross_profiles(bgr_f, uv, nrm, offsets), axis=0).astype(np.float64)
+    ref_s = _cross_profiles(bgr_f, uv_mid, nrm, np.arange(-3.0, 3.01, 1.0)).reshape(-1, 3)
+    ref = np.median(ref_s, axis=0).astype(np.float64)
+    shift, outside, matched = _choose_step(prof, offsets, ref, band_px)
+    cdir = ref - outside
+    if np.linalg.norm(cdir) < 1e-3:
+        return None
+    cdir = cdir / np.linalg.norm(cdir)
+    chan, origin = _edge_channel(bgr, uv, cdir, margin=30)
+    lo, hi = shift - 2.5, shift + 2.5
     line = None
-    for _ in range(passes):
+    for _ in range(2):
         edge, _, _ = subpixel_edges_along_normals(
             chan, uv - origin, nrm, lo, hi, step=0.5, sign=1.0, min_strength=1.0
         )
         if len(edge) < 10:
             return None
         und = camera.undistort_pixels(edge + origin)
-        line, inl = fit_line_robust(und, threshold=1.5)
+        line, inl = fit_line_robust(und, threshold=1.0)
         frac = float(inl.mean()) * len(edge) / len(uv)
-        # second pass: re-centre the samples on the fitted line (distorted back), narrow window
+        # second pass: re-centre the samples on the fitted line, narrower window
         foot = np.array([line.foot(p) for p in camera.undistort_pixels(uv)])
         uv = camera.distort_pixels(foot)
-        lo, hi = -min(2.5, reach_out), 2.5
+        lo, hi = -1.5, 1.5
     assert line is not None
-    return line, und[inl], frac
+    return _EdgeFit(line, und[inl], frac, matched, shift)
 
 
 def locate_corner(
@@ -776,26 +868,18 @@ def locate_corner(
     nadir = view.camera_centre[:2]
     k = view.table_shift()
     fits = []
-    for member, d_b, n_b, length in (
-        (1, d1_b, d2_b, best.len1 * px),
-        (2, d2_b, d1_b, best.len2 * px),
-    ):
+    bgr_f = bgr.astype(np.float32)
+    for d_b, n_b, length in ((d1_b, d2_b, best.len1 * px), (d2_b, d1_b, best.len2 * px)):
         dist = float((nadir - v_b) @ (-n_b))
         band = max(dist, 0.0) * k
-        w = best.width_px
-        t1 = max(best.len1 if member == 1 else best.len2, 0.03 / px)
-        c_in = _strip_median(grad, best, member, VERTEX_GAP_M / px, t1, 1.5, 3.0)
-        c_out = _strip_median(grad, best, member, VERTEX_GAP_M / px, t1, -3.0, -1.5)
-        cdir = c_in - c_out
-        if not np.all(np.isfinite(cdir)) or np.linalg.norm(cdir) < 1e-3:
-            cdir = np.array([1.0, 1.0, 1.0]) * (best.sign1 if member == 1 else best.sign2)
-        cdir = cdir / np.linalg.norm(cdir)
-        del w
-        fit = _refine_edge(bgr, cdir, camera, view, v_b, d_b, n_b, length, band)
+        fit = _refine_edge(
+            bgr, bgr_f, camera, view, v_b, d_b, n_b, length, best.width_px * px, band
+        )
         if fit is None:
             raise NothingFoundError("corner edges too short or too weak to measure")
         fits.append(fit)
-    (la, _, fa), (lb, _, fb) = fits
+    la, lb = fits[0].line, fits[1].line
+    fa, fb = fits[0].inlier_fraction, fits[1].inlier_fraction
     v_und = intersect(la, lb)
     if v_und is None:
         raise NothingFoundError("the two frame edges are parallel")
@@ -820,16 +904,22 @@ def locate_corner(
     t_end = time.perf_counter()
 
     # --- confidence ---------------------------------------------------------------------
-    conf = float(
-        np.clip(best.outer, 0, 1)
-        * np.clip(0.4 + best.inner, 0, 1)
-        * np.clip(min(fa, fb) / 0.6, 0, 1)
-        * np.clip(1.0 - (ortho_err - 1.5) / 3.0, 0, 1)
-        * np.clip(1.0 - (shift - 0.004) / 0.008, 0, 1)
-        * np.clip(margin / 0.5, 0, 1) ** 0.5
-    )
+    factors = {
+        "edge support": float(np.clip(best.outer, 0, 1)),
+        "inner edges": float(np.clip(0.4 + best.inner, 0, 1)),
+        "edge fit": float(np.clip(min(fa, fb) / 0.6, 0, 1)),
+        "top-face colour": 1.0 if fits[0].matched and fits[1].matched else 0.6,
+        "right angle": float(np.clip(1.0 - (ortho_err - 1.5) / 3.0, 0, 1)),
+        "coarse/fine agreement": float(np.clip(1.0 - (shift - 0.012) / 0.01, 0, 1)),
+        "runner-up margin": float(np.clip(margin / 0.5, 0, 1) ** 0.5),
+    }
+    conf = float(np.prod(list(factors.values())))
     if conf < MIN_CONFIDENCE:
-        raise NothingFoundError(f"corner not certain enough (confidence {conf:.2f})")
+        weakest = min(factors, key=lambda name: factors[name])
+        raise NothingFoundError(
+            f"corner not certain enough (confidence {conf:.2f}; weakest: {weakest} "
+            f"{factors[weakest]:.2f})"
+        )
 
     w_m = best.width_px * px
     lines_px = {
