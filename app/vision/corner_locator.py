@@ -62,7 +62,8 @@ WIDTH_RANGE_M = (0.058, 0.122)  # profile widths searched (catalogue 60-120 mm p
 RAY_LENGTH_M = 0.20  # how far along each member edge support is measured
 VERTEX_GAP_M = 0.010  # skip this much next to the vertex (weld fin, bevel rounding)
 END_LENGTH_M = 0.040  # beyond the vertex an outer edge must be absent over this length
-MAX_LINES = 40
+MAX_LINES = 48
+PER_DIRECTION = 10
 MAX_HYPOTHESES = 30  # fully scored after the vectorised first cut
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
@@ -233,6 +234,23 @@ def _hough_lines(edges: NDArray[np.uint8], min_votes: int) -> list[Line2]:
         if len(out) >= MAX_LINES:
             break
     return [Line2.from_rho_theta(r, t) for r, t in out]
+
+
+def _diverse(peaks: list[tuple[Line2, int]]) -> list[Line2]:
+    """The strongest lines, at most PER_DIRECTION of them within any 6° of direction: a
+    slotted table or a ruler gives dozens of long parallel lines that would otherwise crowd
+    out the frame's shorter edges."""
+    count: dict[int, int] = {}
+    out: list[Line2] = []
+    for ln, _ in peaks:
+        b = int(np.degrees(ln.angle) // 6.0) % 30
+        if count.get(b, 0) >= PER_DIRECTION:
+            continue
+        count[b] = count.get(b, 0) + 1
+        out.append(ln)
+        if len(out) >= MAX_LINES:
+            break
+    return out
 
 
 def _refit_to_edges(lines: list[Line2], edge_pts: Array) -> list[Line2]:
@@ -621,7 +639,7 @@ def _coarse(
     edges = cv2.Canny(dx, dy, 8.0 * lo, 8.0 * hi, L2gradient=True)
     edges[~grad.valid] = 0
     px = view.res
-    lines = [ln for ln, _ in oriented_hough(edges, grad.gx, grad.gy, int(0.05 / px), MAX_LINES)]
+    lines = _diverse(oriented_hough(edges, grad.gx, grad.gy, int(0.05 / px), 6 * MAX_LINES))
     rows, cols = np.nonzero(edges)
     edge_pts = np.stack([cols, rows], axis=1).astype(np.float64)
     lines = _refit_to_edges(lines, edge_pts)
@@ -849,7 +867,7 @@ def locate_corner(
     bgr = _bgr_checked(image_bgr, camera)
     if not np.isfinite(plane_z):
         raise InputError(f"--plane-z: expected a finite height in metres, got {plane_z}")
-    hyps, view, grad = _coarse(bgr, camera, plane_z)
+    hyps, view, _ = _coarse(bgr, camera, plane_z)
     t_coarse = time.perf_counter()
     if not hyps or hyps[0].score < 0.8:
         raise NothingFoundError("no window corner found in the image")
