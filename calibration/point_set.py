@@ -330,18 +330,6 @@ __all__ = [
 
 # --- the pointset input file -------------------------------------------------------------------
 
-POINTSET_FORMAT = """\
-Pointset file (YAML or JSON; paths relative to the file; metres and radians):
-
-    point_pairs:                 # features touched with the TCP and found in the camera
-      - {base: [x, y, z], camera: [x, y, z]}
-    camera_cloud: scan.pcd       # optional: the part as the camera sees it (camera frame)
-    base_cloud: part_base.pcd    # optional: the same part in the base frame (model or scan)
-    base_from_flange: [x, y, z, rx, ry, rz]   # wrist camera only: the flange pose at capture
-
-At least 3 non-collinear pairs, or both clouds (then a global registration finds the start).
-"""
-
 
 @dataclass(frozen=True)
 class PointSetInput:
@@ -353,7 +341,18 @@ class PointSetInput:
 
 
 def load_pointset_file(path: str) -> PointSetInput:
-    """Parse a pointset file (:data:`POINTSET_FORMAT`); InputError names the file and field."""
+    """Parse a pointset file; InputError names the file and field.
+
+    YAML or JSON; paths relative to the file; metres and radians::
+
+        point_pairs:                 # features touched with the TCP and found in the camera
+          - {base: [x, y, z], camera: [x, y, z]}
+        camera_cloud: scan.pcd       # optional: the part as the camera sees it (camera frame)
+        base_cloud: part_base.pcd    # optional: the same part in the base frame (model or scan)
+        base_from_flange: [x, y, z, rx, ry, rz]   # wrist camera only: flange pose at capture
+
+    At least 3 non-collinear pairs, or both clouds (a global registration then finds the start).
+    """
     from pathlib import Path
 
     import yaml

@@ -32,8 +32,18 @@ POSES.json (written by calibration.capture; image paths relative to it; metres, 
    "views": [{"image": "view_000.png", "base_from_flange": [x, y, z, rx, ry, rz]}, ...]}
 or {"images": [...], "base_from_flange": [...]} with lists of equal length."""
 
+POINTSET_HELP = """\
+PAIRS.yaml (YAML or JSON; paths relative to it; metres, radians):
+  point_pairs: [{base: [x, y, z], camera: [x, y, z]}, ...]   # touched with the TCP / in the cloud
+  camera_cloud: scan.pcd       # optional: the part as the camera sees it (camera frame)
+  base_cloud: part_base.pcd    # optional: the same part in the base frame (model or scan)
+  base_from_flange: [x, y, z, rx, ry, rz]   # --mount wrist: the flange pose at capture
+Pairs give the SVD (Umeyama) fit; with both clouds, ICP refines it. Clouds without pairs:
+FPFH + RANSAC and principal-axes starts, then ICP (a symmetric part may need pairs)."""
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
     sub = parser.add_subparsers(dest="calib", required=True, parser_class=type(parser))
 
     p = sub.add_parser("intrinsics", help="chessboard images -> camera file (calibrateCamera)")
@@ -92,6 +102,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     p = sub.add_parser(
         "pointset",
         help="depth camera: SVD on touched point pairs, refined by ICP of the part's clouds",
+        description=POINTSET_HELP,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("pairs", type=Path, metavar="PAIRS.yaml")
     p.add_argument("--camera", type=Path, required=True, help="camera file with the intrinsics")
@@ -233,6 +245,7 @@ def _handeye(args: argparse.Namespace) -> dict[str, Any]:
     entries = load_pose_file(args.poses)
     rejected: list[str] = []
     flanges, cams, corners_all = [], [], []
+    per_view: dict[str, float] = {}
     for entry in entries:
         image = read_image(entry.image, grayscale=True)
         if image.shape[:2] != (camera.height, camera.width):
@@ -244,7 +257,8 @@ def _handeye(args: argparse.Namespace) -> dict[str, Any]:
         if corners is None:
             rejected.append(str(entry.image))
             continue
-        camera_from_target, _ = solve_board_pose(camera, corners, board)
+        camera_from_target, view_rms = solve_board_pose(camera, corners, board)
+        per_view[str(entry.image)] = view_rms
         flanges.append(entry.base_from_flange)
         cams.append(camera_from_target)
         corners_all.append(corners)
@@ -280,6 +294,7 @@ def _handeye(args: argparse.Namespace) -> dict[str, Any]:
     summary = result.summary()
     summary["written"] = args.method if args.method not in ("refined", "best") else result.chosen
     summary["flange_from_camera"] = X.tolist()
+    summary["per_view_pnp_rms_px"] = per_view
     summary["rejected"] = rejected
     summary["camera_file"] = str(out)
     return summary

@@ -263,3 +263,42 @@ def test_pointset_on_the_weldment_clouds(
     out2 = tmp_path / "wrist.yaml"
     code, _, err = _run(capsys, [*argv, "--out", str(out2), "--mount", "wrist"])
     assert code == 2 and "base_from_flange" in err and not out2.exists()
+
+
+def test_fixed_with_board_views(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from calibration.boards import Chessboard, render_chessboard
+    from calibration.se3 import make_transform, rotvec_to_matrix
+
+    camera = dataclasses.replace(default_station().camera, flange_from_camera=None, name="fixed")
+    save_camera(tmp_path / "intr.yaml", camera)
+    base_from_camera = look_at([0.45, -0.35, 0.45], [0.42, -0.1, 0.0], up=[0.0, 1.0, 0.0])
+    board = Chessboard(9, 6, 0.02)
+    poses = [
+        make_transform(rotvec_to_matrix([np.pi, 0, 0.1]), [0.35, -0.15, 0.0]),
+        make_transform(rotvec_to_matrix([np.pi, 0, -0.3]), [0.42, -0.1, 0.0]),
+        make_transform(rotvec_to_matrix([np.pi + 0.3, 0.1, 0.0]), [0.38, -0.12, 0.03]),
+    ]
+    views = []
+    for i, T in enumerate(poses):
+        image = render_chessboard(camera, invert(base_from_camera) @ T, board, supersample=2)
+        cv2.imwrite(str(tmp_path / f"fixed_{i}.png"), image)
+        views.append({"image": f"fixed_{i}.png", "base_from_board": pose_list(T)})
+    views.append({"image": "blank.png", "base_from_board": pose_list(poses[0])})
+    cv2.imwrite(str(tmp_path / "blank.png"), np.full((480, 640), 100, np.uint8))
+    (tmp_path / "views.yaml").write_text(json.dumps({"board_views": views}))
+    out = tmp_path / "fixed.yaml"
+    argv = [
+        "calibrate",
+        "fixed",
+        str(tmp_path / "views.yaml"),
+        "--camera",
+        str(tmp_path / "intr.yaml"),
+    ]
+    argv += ["--board", "9x6", "--square", "0.02", "--out", str(out)]
+    code, result, err = _run(capsys, argv)
+    assert code == 0, err
+    assert result["rejected"] == [str(tmp_path / "blank.png")]
+    written = load_camera(out).base_from_camera
+    assert written is not None
+    deg, m = transform_error(written, base_from_camera)
+    assert deg < 0.05 and m < 1e-3
