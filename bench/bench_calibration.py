@@ -143,7 +143,7 @@ def _rendered(out_dir: Path, stations: int) -> dict[str, Any]:
     folder = out_dir / "calibration_capture"
     station = default_station(seed=77, image_noise=2.0)
     robot = SimWristRobot(np.random.default_rng(78))
-    targets = [{"base_from_flange": pose_list(T)} for T in station.targets(stations)]
+    targets = [{"tcp_pose": pose_list(T)} for T in station.targets(stations)]
     start = time.perf_counter()
     poses = capture_views(robot, SimWristCamera(station, robot), targets, folder, settle_s=0.0)
     capture_s = time.perf_counter() - start

@@ -5,12 +5,14 @@ backends in ``app/robots`` and ``app/cameras`` do, and so do the simulated ones 
 
 - robot: ``move_joints(q)``, ``move_linear(pose)`` and ``state()`` whose ``base_from_flange`` is
   the flange pose the controller reports (a 4x4 or a UR pose ``[x, y, z, rx, ry, rz]``);
-- camera: ``capture()`` returning an image (uint8, gray or BGR).
+- camera: ``capture()`` returning an image (uint8, gray or BGR) or a frame with ``.image``
+  (``app.cameras.Frame``).
 
 The robot visits each target of a pose list — ``{"joints": [6 angles]}`` (moveJ) or
-``{"base_from_flange": [x, y, z, rx, ry, rz]}`` (moveL of the flange; set the robot's TCP to the
-flange for this) — waits ``settle_s`` for vibration to die out, reads back the pose it actually
-reached (never the commanded one), captures, and saves ``view_NNN.png``. ``poses.json`` (the
+``{"tcp_pose": [x, y, z, rx, ry, rz]}`` (moveL of the robot's TCP, as ``move_linear`` takes it)
+— waits ``settle_s`` for vibration to die out, reads back the flange pose it actually reached
+(never the commanded one: hand-eye needs ``base_from_flange``, whatever TCP is set), captures,
+and saves ``view_NNN.png``. ``poses.json`` (the
 format :func:`calibration.handeye.load_pose_file` reads) is written atomically at the end, so an
 aborted capture leaves no pose file that claims views it does not have.
 
@@ -84,24 +86,28 @@ def capture_views(
             if len(q) != 6:
                 raise InputError(f"{where}.joints: expected 6 joint angles, got {len(q)}")
             robot.move_joints(q)
-        elif "base_from_flange" in target:
-            T = parse_pose(target["base_from_flange"], f"{where}.base_from_flange")
+        elif "tcp_pose" in target:
+            T = parse_pose(target["tcp_pose"], f"{where}.tcp_pose")
             robot.move_linear(pose_list(T))
         else:
-            raise InputError(
-                f"{where}: expected 'joints' or 'base_from_flange', got {sorted(target)}"
-            )
+            raise InputError(f"{where}: expected 'joints' or 'tcp_pose', got {sorted(target)}")
         if settle_s > 0:
             time.sleep(settle_s)
-        reached = parse_pose(robot.state().base_from_flange, f"robot state at {where}")
-        image = np.asarray(camera.capture())
+        state = robot.state()
+        reached = parse_pose(state.base_from_flange, f"robot state at {where}")
+        shot = camera.capture()
+        image = np.asarray(getattr(shot, "image", shot))
         if image.dtype != np.uint8 or image.ndim not in (2, 3):
             raise InputError(
                 f"camera at {where}: expected a uint8 image, got {image.dtype} {image.shape}"
             )
         name = f"view_{i:03d}.png"
         write_image(out / name, image)
-        views.append({"image": name, "base_from_flange": pose_list(reached)})
+        view: dict[str, Any] = {"image": name, "base_from_flange": pose_list(reached)}
+        joints = getattr(state, "joints", None)
+        if joints is not None:  # joint angles too, where the robot reports them
+            view["joints"] = [float(x) for x in np.asarray(joints).ravel()]
+        views.append(view)
     return write_json(
         out / "poses.json",
         {"frame": "base_from_flange", "units": "m, rad (UR axis-angle)", "views": views},
@@ -152,7 +158,9 @@ class SimState:
 
 @dataclass
 class SimWristRobot:
-    """A robot that goes exactly where it is sent and reports that pose with noise."""
+    """A robot that goes exactly where it is sent and reports that pose with noise.
+
+    Its TCP is the flange, so ``move_linear`` takes flange poses."""
 
     rng: np.random.Generator
     pose_noise_m: float = 1e-4

@@ -35,7 +35,7 @@ def station_capture(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Pat
     station = default_station(seed=21)
     station.supersample = 2
     robot = SimWristRobot(np.random.default_rng(5))
-    targets = [{"base_from_flange": pose_list(T)} for T in station.targets(10)]
+    targets = [{"tcp_pose": pose_list(T)} for T in station.targets(10)]
     poses = capture_views(robot, SimWristCamera(station, robot), targets, folder, settle_s=0.0)
     intrinsics = folder / "wrist.yaml"
     save_camera(intrinsics, dataclasses.replace(station.camera, flange_from_camera=None))

@@ -43,7 +43,7 @@ def test_capture_writes_images_and_reported_poses(tmp_path: Path) -> None:
     robot = SimWristRobot(np.random.default_rng(0))
     camera = SimWristCamera(station, robot)
     poses = station.targets(3)
-    targets: list[dict[str, Any]] = [{"base_from_flange": pose_list(T)} for T in poses]
+    targets: list[dict[str, Any]] = [{"tcp_pose": pose_list(T)} for T in poses]
     targets.append({"joints": [0.1, -1.5, 1.5, -1.5, -1.5, 0.2]})
     path = capture_views(robot, camera, targets, tmp_path / "cap", settle_s=0.0)
     entries = load_pose_file(path)
@@ -62,7 +62,7 @@ def test_capture_refuses_bad_targets(tmp_path: Path) -> None:
     station = default_station(seed=4)
     robot = SimWristRobot(np.random.default_rng(0))
     camera = SimWristCamera(station, robot)
-    with pytest.raises(InputError, match=r"targets\[0\]: expected 'joints' or 'base_from_flange'"):
+    with pytest.raises(InputError, match=r"targets\[0\]: expected 'joints' or 'tcp_pose'"):
         capture_views(robot, camera, [{"pose": [0] * 6}], tmp_path)
     with pytest.raises(InputError, match=r"targets\[0\]\.joints"):
         capture_views(robot, camera, [{"joints": [0, 0]}], tmp_path)
@@ -85,3 +85,50 @@ def test_perturb_has_the_requested_size() -> None:
     samples = [perturb(T, rng, 1e-4, 0.05) for _ in range(2000)]
     t = np.array([s[:3, 3] for s in samples])
     assert np.std(t, axis=0) == pytest.approx([1e-4] * 3, rel=0.1)
+
+
+def test_capture_accepts_frames_and_records_joints(tmp_path: Path) -> None:
+    """The station backends return a Frame (``.image``) and a state with ``q``."""
+    from dataclasses import dataclass
+
+    @dataclass
+    class State:
+        base_from_flange: np.ndarray
+        q: np.ndarray
+
+    @dataclass
+    class Frame:
+        image: np.ndarray
+
+    class Robot:
+        def __init__(self) -> None:
+            self.q = np.zeros(6)
+            self.moves: list[str] = []
+
+        def move_joints(self, q: Any) -> None:
+            self.q = np.asarray(q, dtype=np.float64)
+            self.moves.append("J")
+
+        def move_linear(self, pose: Any) -> None:
+            self.moves.append("L")
+
+        def state(self) -> State:
+            return State(ur5e_base_from_flange(self.q), self.q)
+
+    class Camera:
+        def capture(self) -> Frame:
+            return Frame(np.full((48, 64, 3), 7, np.uint8))
+
+    robot = Robot()
+    q = [0.1, -1.5, 1.5, -1.5, -1.5, 0.2]
+    path = capture_views(
+        robot,
+        Camera(),
+        [{"joints": q}, {"tcp_pose": [0.4, 0, 0.3, 3.14, 0, 0]}],
+        tmp_path,
+        settle_s=0.0,
+    )
+    data = __import__("json").loads(path.read_text())
+    assert robot.moves == ["J", "L"]
+    assert data["views"][0]["q"] == pytest.approx(q)
+    assert cv2.imread(str(tmp_path / "view_001.png")).shape == (48, 64, 3)
