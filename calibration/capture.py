@@ -104,9 +104,9 @@ def capture_views(
         name = f"view_{i:03d}.png"
         write_image(out / name, image)
         view: dict[str, Any] = {"image": name, "base_from_flange": pose_list(reached)}
-        joints = getattr(state, "joints", None)
+        joints = getattr(state, "q", None)
         if joints is not None:  # joint angles too, where the robot reports them
-            view["joints"] = [float(x) for x in np.asarray(joints).ravel()]
+            view["q"] = [float(x) for x in np.asarray(joints).ravel()]
         views.append(view)
     return write_json(
         out / "poses.json",
