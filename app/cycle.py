@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.errors import DeviceError, NothingFoundError, SafetyError
-from calibration.se3 import invert, look_at, matrix_to_pose
+from calibration.se3 import invert, look_at, matrix_to_pose, transform_points
 
 
 class Phase(enum.StrEnum):
@@ -61,8 +61,9 @@ class CycleSettings:
     view_height_m: float = 0.22  # wrist camera above the top face while inspecting
     max_direction_error_rad: float = 0.35  # seam from the wrist vs. from the fixed camera
     max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
-    approach_speed_mps: float = 0.25
-    approach_accel_mps2: float = 0.5
+    min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
+    approach_joint_speed: float = 1.0  # rad/s
+    approach_joint_accel: float = 1.4  # rad/s^2
 
 
 @dataclass
@@ -136,6 +137,23 @@ class Reporter(Protocol):
     def wrist_overlay(
         self, record: CornerRecord, image: Any, detection: Any, centerline_px: Any, pass_no: int
     ) -> str | None: ...
+
+
+def residual_pass(
+    points_base: NDArray[np.float64], direction: NDArray[np.float64], min_length_m: float
+) -> NDArray[np.float64]:
+    """A straight pass along the seam direction through leftover flash points (N, 3): from the
+    first to the last point along that direction, through their centre, at least
+    ``min_length_m`` long."""
+    d = np.array([direction[0], direction[1], 0.0]) / np.linalg.norm(direction)
+    centre = points_base.mean(axis=0)
+    s = (points_base - centre) @ d
+    lo, hi = float(s.min()), float(s.max())
+    if hi - lo < min_length_m:
+        mid = (lo + hi) / 2
+        lo, hi = mid - min_length_m / 2, mid + min_length_m / 2
+    t = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / 0.001)) + 1))
+    return centre + t[:, None] * d
 
 
 class CycleFaultError(Exception):
@@ -268,6 +286,7 @@ class CleaningCycle:
 
     def _inspect(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
         from app.vision.seam_path import centerline_from_mask, centerline_to_base
+        from calibration.camera import back_project_to_plane
 
         frame = self.station.wrist_camera.capture()
         base_from_flange = self.station.robot.state().base_from_flange
@@ -296,15 +315,27 @@ class CleaningCycle:
             record.message = f"seam still seen after {record.passes} passes (pass limit)"
             return Phase.FLAGGED
         best = max(detections, key=lambda d: d.score)
+        camera = self.station.wrist_camera.model
         try:
             path = centerline_from_mask(best.mask)
+            centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
+            points = centerline_to_base(
+                centerline_px, camera, base_from_flange, task.profile_height_m
+            )
         except NothingFoundError as exc:
-            record.message = f"seam mask gives no path: {exc}"
-            return Phase.FLAGGED
-        centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
-        points = centerline_to_base(
-            centerline_px, self.station.wrist_camera.model, base_from_flange, task.profile_height_m
-        )
+            if record.passes == 0:  # the first look must show a seam, not specks
+                record.message = f"seam mask gives no path: {exc}"
+                return Phase.FLAGGED
+            # After a pass, what is left is often a blob or two the tool's edge missed: too
+            # short to be a seam, but still flash. Clean it along the located seam direction.
+            base_from_camera = base_from_flange @ camera.flange_from_camera
+            pixels = np.argwhere(np.asarray(best.mask) > 0)[:, ::-1].astype(np.float64)
+            on_plane = back_project_to_plane(
+                camera, pixels, base_from_camera, task.profile_height_m
+            )
+            points = residual_pass(on_plane, ctx["direction"], self.settings.min_residual_pass_m)
+            centerline_px = camera.project(transform_points(invert(base_from_camera), points))
+            inspection["residual"] = True
         if self.reporter:
             name = self.reporter.wrist_overlay(
                 record, frame.image, best, centerline_px, record.passes
@@ -339,9 +370,13 @@ class CleaningCycle:
 
     # ------------------------------------------------------------------ motion
     def _move_to_view(self, tcp_pose: NDArray[np.float64]) -> None:
-        self.station.robot.move_linear(
-            tcp_pose, self.settings.approach_speed_mps, self.settings.approach_accel_mps2
-        )
+        """Joint move to the viewing pose: the IK solution nearest the current joints, so the
+        arm never swings through another branch between corners."""
+        robot = self.station.robot
+        q = robot.kinematics.ik_pose_nearest(tcp_pose, robot.state().q)
+        if q is None:
+            raise SafetyError(f"viewing pose {np.round(tcp_pose, 4).tolist()} is out of reach")
+        robot.move_joints(q, self.settings.approach_joint_speed, self.settings.approach_joint_accel)
 
     def _clean(self, toolpath: Any) -> None:
         """Tool on, path, tool off. The path was validated whole by ``move_path`` before any

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Iterator
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -66,6 +67,9 @@ class Station:
             self.world = SimWorld(config.sim.seed, config.sim.tool_radius_m, config.sim.cluttered)
         self.robot = make_robot(config.robot)
         self.tool = make_tool(config.tool)
+        if hasattr(self.robot, "tool_state_source"):
+            # the sim robot logs the tool's real state: a pass with the tool off cuts nothing
+            self.robot.tool_state_source = lambda: self.tool.running
         self.tcp_from_flange = invert(pose_to_matrix(config.robot.tcp_offset))
         self.fixed_camera = self._camera(config.cameras.fixed, "fixed", base_dir)
         self.wrist_camera = self._camera(config.cameras.wrist, "wrist", base_dir)
@@ -91,6 +95,10 @@ class Station:
         raise InputError(f"cameras.{role}.type: unknown camera type {cfg.type!r}")
 
     def _segmenter(self, base_dir: Path) -> Any:
+        if self.config.segmenter.type == "oracle":
+            if not isinstance(self.wrist_camera, SimCamera):
+                raise InputError("segmenter.type: 'oracle' needs the simulated wrist camera")
+            return OracleSegmenter(self.wrist_camera)
         from models.seam.infer import SeamSegmenter
 
         weights = _resolve(self.config.segmenter.weights, base_dir)
@@ -106,7 +114,7 @@ class Station:
             min_seam_score=c.min_seam_score,
             view_height_m=c.view_height_m,
             max_direction_error_rad=float(np.deg2rad(c.max_direction_error_deg)),
-            approach_speed_mps=c.approach_speed_m_s,
+            approach_joint_speed=c.approach_joint_speed_rad_s,
         )
 
     def tasks(self) -> Iterator[CornerTask]:
@@ -145,9 +153,7 @@ class Station:
         self._pass_mark = log.mark() if log is not None else 0
 
     def plan_cleaning(self, centerline_base: Array, task: CornerTask) -> Any:
-        from app.planning.seam_plan import plan_seam_cleaning
-
-        return plan_seam_cleaning(centerline_base, self.config.cleaning)
+        return _temporary_plan(centerline_base, self.config.cleaning)
 
     def after_pass(self, task: CornerTask, toolpath: Any) -> Array:
         """Tool-tip points that cut during the pass. On the sim station they come from the
@@ -169,7 +175,56 @@ class Station:
         return self.world.truth(task.corner_index, executed)
 
 
+@dataclass(frozen=True)
+class OracleDetection:
+    mask: NDArray[np.bool_]
+    score: float
+    box: tuple[float, float, float, float]
+
+
+class OracleSegmenter:
+    """The sim wrist camera's true seam mask for its last frame (any corner's flash in view)."""
+
+    def __init__(self, camera: SimCamera) -> None:
+        self.camera = camera
+
+    def predict(self, image: NDArray[np.uint8]) -> list[OracleDetection]:
+        mask = self.camera.last_extras.get("seam_mask")
+        if mask is None or not np.any(mask):
+            return []
+        seam = np.asarray(mask) > 0
+        vs, us = np.nonzero(seam)
+        box = (float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1))
+        return [OracleDetection(seam, 1.0, box)]
+
+
 def _locator(image: NDArray[np.uint8], camera: CameraModel, plane_z: float) -> Any:
     from app.vision.corner_locator import locate_corner
 
     return locate_corner(image, camera, plane_z)
+
+
+def _temporary_plan(points: Array, c: Any) -> Any:  # TEMPORARY until app.planning lands
+    from app.planning.toolpath import Toolpath
+
+    d = points[-1] - points[0]
+    d /= np.linalg.norm(d)
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    s = np.concatenate([[0], np.cumsum(seg)])
+    n = max(2, int(s[-1] / c.spacing_m) + 1)
+    t = np.linspace(0, s[-1], n)
+    p = np.column_stack([np.interp(t, s, points[:, k]) for k in range(3)])
+    p = np.vstack([p[0] - d * c.lead_in_m, p, p[-1] + d * c.lead_out_m])
+    up = np.array([0, 0, c.approach_height_m])
+    p = np.vstack([p[0] + up, p, p[-1] + up])
+    rot = np.tile([np.pi, 0.0, 0.0], (len(p), 1))
+    on = np.ones(len(p), bool)
+    on[0] = on[1] = on[-1] = False
+    return Toolpath(
+        poses=np.column_stack([p, rot]),
+        speeds=c.speed_m_s,
+        accelerations=c.accel_m_s2,
+        blend_radii=0.0,
+        tool_on=on,
+        pass_index=0,
+    )

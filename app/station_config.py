@@ -52,7 +52,10 @@ class CamerasConfig(Config):
 
 
 class SegmenterConfig(Config):
-    type: Literal["maskrcnn"] = "maskrcnn"
+    """``maskrcnn``: the trained seam model. ``oracle`` (sim only): the renderer's true seam
+    mask, to measure everything downstream of segmentation on its own."""
+
+    type: Literal["maskrcnn", "oracle"] = "maskrcnn"
     weights: Path = Path("models/weights/seam.pt")
     device: Literal["auto", "cpu", "cuda"] = "cpu"
 
@@ -65,7 +68,7 @@ class CycleConfig(Config):
     # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
     view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
     max_direction_error_deg: float = Field(20.0, gt=0, le=90)
-    approach_speed_m_s: float = Field(0.25, gt=0, le=1.0)
+    approach_joint_speed_rad_s: float = Field(1.0, gt=0, le=3.14)
 
 
 class CleaningConfig(Config):

@@ -34,6 +34,7 @@ class SimCamera(Camera):
         self._pose_source = pose_source
         self._rng = np.random.default_rng(seed)
         self.jpeg_quality = jpeg_quality
+        self.last_extras: dict[str, Any] = {}
 
     def _connect(self) -> None:
         pass
@@ -47,10 +48,5 @@ class SimCamera(Camera):
         if self.jpeg_quality is not None:
             ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])
             image = cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else image
-        return Frame(
-            image,
-            time.time(),
-            self.name,
-            world_from_camera,
-            {"seam_mask": rendered.seam_mask},
-        )
+        self.last_extras = {"seam_mask": rendered.seam_mask}
+        return Frame(image, time.time(), self.name, world_from_camera, self.last_extras)

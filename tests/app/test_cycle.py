@@ -59,10 +59,14 @@ class ScriptedStation:
             def state(self):
                 # camera 0.25 m above the top face looking down
                 R = np.diag([1.0, -1.0, -1.0])
-                return SimpleNamespace(base_from_flange=make_transform(R, [0.45, 0.0, 0.33]))
+                return SimpleNamespace(
+                    base_from_flange=make_transform(R, [0.45, 0.0, 0.33]), q=np.zeros(6)
+                )
 
-            def move_linear(self, pose, speed, accel):
-                station.calls.append("move_linear")
+            kinematics = SimpleNamespace(ik_pose_nearest=lambda pose, q: np.zeros(6))
+
+            def move_joints(self, q, speed, accel):
+                station.calls.append("move_joints")
 
             def move_path(self, toolpath):
                 station.calls.append("move_path")
@@ -166,3 +170,20 @@ def test_fault_during_path_stops_robot_and_tool_and_keeps_the_record() -> None:
     tail = station.calls[station.calls.index("move_path") :]
     assert "stop" in tail and "tool_off" in tail
     assert record.transitions[-1].phase == "failed"
+
+
+def test_leftover_specks_after_a_pass_get_a_residual_pass() -> None:
+    speck = np.zeros((480, 640), np.uint8)
+    speck[238:242, 300:304] = 1  # too small to be a seam, but flash all the same
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], [Detection(speck, 0.9)], []])
+    record = run(station)
+    assert record.status == "clean" and record.passes == 2
+    assert record.inspections[1].get("residual") is True
+
+
+def test_specks_on_the_first_look_are_flagged_not_cut() -> None:
+    speck = np.zeros((480, 640), np.uint8)
+    speck[238:242, 300:304] = 1
+    station = ScriptedStation([[Detection(speck, 0.9)]])
+    record = run(station)
+    assert record.status == "flagged" and "move_path" not in station.calls
