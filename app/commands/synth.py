@@ -1,8 +1,8 @@
 """Make synthetic data sets from the scene model.
 
-  seampath synth fixed OUT --n 20 --seed 1 [--clean]   fixed-camera scenes, camera.yaml, truth.json
-  seampath synth wrist OUT --n 200 --seed 1            a COCO set of wrist-camera close-ups
-  seampath synth bead  OUT --n 20 --seed 1             weld-bead point clouds with labels
+seampath synth fixed OUT --n 20 --seed 1 [--clean]   fixed-camera scenes, camera.yaml, truth.json
+seampath synth wrist OUT --n 200 --seed 1            a COCO set of wrist-camera close-ups
+seampath synth bead  OUT --n 20 --seed 1             weld-bead point clouds with labels
 """
 
 from __future__ import annotations
@@ -16,6 +16,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n", type=int, default=10, help="number of samples")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--clean", action="store_true", help="fixed: corners without flash")
+    parser.add_argument(
+        "--table",
+        choices=["mixed", "plain", "cluttered"],
+        default="mixed",
+        help="fixed: table surfaces (mixed = alternate plain and cluttered)",
+    )
+    parser.add_argument(
+        "--same-camera",
+        action="store_true",
+        help="fixed: one nominal camera for every image (default: a randomised camera each)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -26,7 +37,14 @@ def run(args: argparse.Namespace) -> int:
     if args.kind == "fixed":
         from datasets.synthetic.fixed_set import write_fixed_set
 
-        write_fixed_set(args.out, n=args.n, seed=args.seed, clean=args.clean)
+        write_fixed_set(
+            args.out,
+            n=args.n,
+            seed=args.seed,
+            clean=args.clean,
+            table=args.table,
+            vary_camera=not args.same_camera,
+        )
     elif args.kind == "wrist":
         from datasets.synthetic.wrist_set import write_wrist_set
 

@@ -41,6 +41,7 @@ Array = NDArray[np.float64]
 NONE, TABLE, FLASH, TOP, LEDGE, OUTER_WALL, INNER_WALL = 0, 1, 2, 3, 4, 5, 6
 SUBSAMPLES = 3  # per axis, for edge pixels
 # linear radiance (0..1 in 4096 steps) to display value 0..255: gamma 2.2
+_SRGB8_TO_LINEAR = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
 _GAMMA_LUT = (np.linspace(0.0, 1.0, 4096, dtype=np.float32) ** (1 / 2.2) * 255.0).astype(np.float32)
 
 
@@ -180,6 +181,18 @@ def _flash_maps(scene: FrameScene) -> list[tuple[F32, F32, F32, F32] | None]:
         f._render_cache = (rev, f.removed, maps)  # type: ignore[attr-defined]
         out.append(maps)
     return out
+
+
+def _sample_rgb8(raster: NDArray[np.uint8], rows: F32, cols: F32) -> NDArray[np.uint8]:
+    """Bilinear lookup of a uint8 (H, W, 3) raster at fractional (row, col) -> (N, 3)."""
+    n = rows.size
+    width = 1024
+    pad = (-n) % width
+    mx = np.concatenate([cols.astype(np.float32), np.zeros(pad, np.float32)]).reshape(-1, width)
+    my = np.concatenate([rows.astype(np.float32), np.zeros(pad, np.float32)]).reshape(-1, width)
+    out = cv2.remap(raster, mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    res: NDArray[np.uint8] = out.reshape(-1, 3)[:n]
+    return res
 
 
 def _sample(grid: F32, rows: F32, cols: F32, interpolation: int = cv2.INTER_LINEAR) -> F32:
@@ -382,7 +395,7 @@ def _table_albedo(scene: FrameScene, xy_base: F32, gsd: float) -> F32:
         return np.zeros((0, 3), dtype=np.float32)
     lo = xy_base.min(axis=0) - 0.002
     hi = xy_base.max(axis=0) + 0.002
-    res = float(np.clip(gsd * 0.7, 5e-5, 2e-3))
+    res = float(np.clip(gsd * 0.9, 5e-5, 2e-3))
     size = np.ceil((hi - lo) / res).astype(int) + 1
     if size.max() > 3000:
         res *= size.max() / 3000
@@ -437,8 +450,7 @@ def _table_albedo(scene: FrameScene, xy_base: F32, gsd: float) -> F32:
                 k += 1
     mx = ((xy_base[:, 0] - lo[0]) / res).astype(np.float32)
     my = ((xy_base[:, 1] - lo[1]) / res).astype(np.float32)
-    rgb = np.stack([_sample(raster[..., k].astype(np.float32), my, mx) for k in range(3)], -1)
-    albedo = _srgb_to_linear(rgb / 255.0)
+    albedo = _SRGB8_TO_LINEAR[_sample_rgb8(raster, my, mx)]
     mottle = 1.0 + tab.texture_amplitude * (
         0.7 * _value_noise(xy_base[:, 0], xy_base[:, 1], tab.grain_m * 10, tab.seed)
         + 0.3 * _value_noise(xy_base[:, 0], xy_base[:, 1], tab.grain_m, tab.seed + 1)
@@ -628,6 +640,10 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
         inner = max(lev.hi for lev in scene.all_levels)
         dist = np.where(cr < 0, -cr, np.maximum(cr - inner, 0))
         ao[tab] = 1 - 0.35 * np.exp(-dist / 0.006)
+    ledge = np.nonzero(kind == LEDGE)[0]
+    if ledge.size and scene.levels:
+        cr = _cross(p[ledge, 0], p[ledge, 1], W, H)
+        ao[ledge] = 1 - 0.3 * np.exp(-np.abs(cr - scene.levels[0].lo) / 0.004)
     walls = np.nonzero((kind == OUTER_WALL) | (kind == INNER_WALL))[0]
     if walls.size:
         ao[walls] = 1 - 0.3 * np.exp(-p[walls, 2] / 0.006)

@@ -175,6 +175,7 @@ class FrameScene:
     target_corner: int = 0
     seed: int = 0
     wall_lines: list[float] = field(default_factory=list)  # heights of lines on the outer walls
+    flash_mix: float = 0.1  # how much the flash colour leans to the profile colour (0..1)
 
     # --- derived ---------------------------------------------------------------------------
 
@@ -190,10 +191,13 @@ class FrameScene:
     def flash_colour(self) -> tuple[float, float, float]:
         """Foiled profiles show the white core where the flash is; solid ones their own colour,
         a little lighter (the melt is matt and rough)."""
-        if self.foil or self.colour == "anthracite":
-            return WHITE_CORE
         a = np.asarray(self.albedo)
-        return tuple(float(x) for x in np.clip(a * 1.04 + 0.03, 0, 1))  # type: ignore[return-value]
+        if self.foil or self.colour == "anthracite":
+            # the white core, a little of the foil's colour smeared into it
+            c = np.asarray(WHITE_CORE) * (1 - self.flash_mix) + a * self.flash_mix
+        else:
+            c = a * 1.04 + 0.03 - 0.1 * self.flash_mix
+        return tuple(float(x) for x in np.clip(c, 0, 1))  # type: ignore[return-value]
 
     @property
     def all_levels(self) -> list[Level]:
@@ -648,4 +652,5 @@ def sample_scene(
         target_corner=target,
         seed=seed,
         wall_lines=[float(ph * f) for f in rng.uniform(0.2, 0.9, rng.integers(0, 3))],
+        flash_mix=float(rng.uniform(0.0, 0.35)),
     )

@@ -85,3 +85,19 @@ def test_out_that_is_a_file_is_rejected(tmp_path: Path) -> None:
         write_fixed_set(f, n=1, seed=0, progress=False)
     with pytest.raises(InputError, match="existing file"):
         write_wrist_set(f, n=1, seed=0, progress=False)
+
+
+def test_cli_synth_fixed_and_bad_out(tmp_path: Path, capsys) -> None:
+    from app.cli import main
+
+    out = tmp_path / "set"
+    assert (
+        main(["synth", "fixed", str(out), "--n", "1", "--seed", "3", "--table", "cluttered"]) == 0
+    )
+    truth = json.loads((out / "truth.json").read_text())
+    assert truth["images"][0]["cluttered"] is True
+    f = tmp_path / "a_file"
+    f.write_text("x")
+    assert main(["synth", "wrist", str(f), "--n", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) >= 1 and "a_file" in err[-1] and "existing file" in err[-1]
