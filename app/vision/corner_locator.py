@@ -64,7 +64,8 @@ VERTEX_GAP_M = 0.010  # skip this much next to the vertex (weld fin, bevel round
 END_LENGTH_M = 0.040  # beyond the vertex an outer edge must be absent over this length
 MAX_LINES = 48
 PER_DIRECTION = 10
-MAX_HYPOTHESES = 30  # fully scored after the vectorised first cut
+MAX_HYPOTHESES = 30
+MAX_REFINE = 3  # hypotheses tried at full resolution before giving up  # fully scored after the vectorised first cut
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
 # weights of the hypothesis score terms (edge supports are in [0, 1])
@@ -654,7 +655,7 @@ def _coarse(
         )[0, :2]
     )
     for h in hyps:
-        if h.inner < 0.5:  # the inner edge may be too weak to be a Hough line: sample it
+        if h.inner < 0.9:  # an inner edge may be too weak to be a Hough line: sample it
             inner_lines, width_lines = h.inner, h.width_px
             _score_inner(grad, h, px)
             if inner_lines >= h.inner:
@@ -757,7 +758,7 @@ def _choose_step(
         inside = colour(p + 2.0, p + 5.0)
         outside = colour(p - 5.0, p - 2.0)
         contrast = float(np.linalg.norm(ref - outside))
-        ok = contrast > 8.0 and float(np.linalg.norm(inside - ref)) < 0.35 * contrast
+        ok = contrast > 12.0 and float(np.linalg.norm(inside - ref)) < 0.35 * contrast
         if ok:
             matched.append((p, outside))
     if not matched:
@@ -765,7 +766,7 @@ def _choose_step(
         p = float(pos[j])
         return p, colour(p - 5.0, p - 2.0), False
     p, outside = matched[0]  # outermost
-    if band_px > 2.5:
+    if band_px > 4.0:
         # a visible wall: its top edge lies band_px inside its bottom, often as a weak step
         # (wall and top face of one foil differ only by shading)
         tol = max(1.5, 0.35 * band_px)
@@ -773,7 +774,7 @@ def _choose_step(
         if near.size:
             q = float(pos[near[np.argmax(d[near])]])
             inside = colour(q + 2.0, q + 5.0)
-            wall = colour(q - min(5.0, band_px - 1.0), q - 1.0)
+            wall = colour(q - min(5.0, band_px - 1.5), q - 1.5)
             contrast = float(np.linalg.norm(ref - wall))
             if contrast > 8.0 and float(np.linalg.norm(inside - ref)) < 0.5 * contrast:
                 return q, wall, True
@@ -853,6 +854,54 @@ def _refine_edge(
     return _EdgeFit(line, und[inl], frac, matched, shift)
 
 
+@dataclass
+class _Refined:
+    fits: list[_EdgeFit]
+    corner_px: Array
+    corner_base: Array
+    dirs: list[Array]  # unit base-plane directions along the two members, into the frame
+
+
+def _refine_hypothesis(
+    bgr: NDArray[np.uint8],
+    bgr_f: NDArray[np.float32],
+    camera: CameraModel,
+    view: TopView,
+    h: _Hypothesis,
+    plane_z: float,
+) -> _Refined | None:
+    """Both outer edges at full resolution, their intersection and directions on the plane."""
+    px = view.res
+    v_b = view.view_to_base(h.vertex)
+    d1_b = _dir_to_base(view, h.d1)
+    d2_b = _dir_to_base(view, h.d2)
+    nadir = view.camera_centre[:2]
+    k = view.table_shift()
+    fits = []
+    for d_b, n_b, length in ((d1_b, d2_b, h.len1 * px), (d2_b, d1_b, h.len2 * px)):
+        band = max(float((nadir - v_b) @ (-n_b)), 0.0) * k
+        fit = _refine_edge(bgr, bgr_f, camera, view, v_b, d_b, n_b, length, h.width_px * px, band)
+        if fit is None:
+            return None
+        fits.append(fit)
+    v_und = intersect(fits[0].line, fits[1].line)
+    if v_und is None:
+        return None
+    corner_px = camera.distort_pixels(v_und[None])[0]
+    T = camera.base_from_camera
+    assert T is not None
+    corner_base = back_project_to_plane(camera, corner_px[None], T, plane_z)[0]
+    dirs = []
+    for fit, d_guess in ((fits[0], d1_b), (fits[1], d2_b)):
+        p0 = v_und + 40.0 * fit.line.direction
+        p1 = v_und - 40.0 * fit.line.direction
+        q = back_project_to_plane(camera, camera.distort_pixels(np.stack([p0, p1])), T, plane_z)
+        d = q[0, :2] - q[1, :2]
+        d /= np.linalg.norm(d)
+        dirs.append(d if d @ d_guess > 0 else -d)
+    return _Refined(fits, corner_px, corner_base, dirs)
+
+
 def locate_corner(
     image_bgr: NDArray[np.uint8], camera: CameraModel, plane_z: float
 ) -> CornerResult:
@@ -871,50 +920,36 @@ def locate_corner(
     t_coarse = time.perf_counter()
     if not hyps or hyps[0].score < 0.8:
         raise NothingFoundError("no window corner found in the image")
-    best = hyps[0]
     px = view.res
-    # runner-up at a different place: a close second elsewhere means we cannot tell
-    runner = next(
-        (h for h in hyps[1:] if np.linalg.norm(h.vertex - best.vertex) * px > 0.010), None
-    )
-    margin = best.score - (runner.score if runner is not None else 0.0)
-
-    # --- refine at full resolution ------------------------------------------------------
-    v_b = view.view_to_base(best.vertex)
-    d1_b = _dir_to_base(view, best.d1)
-    d2_b = _dir_to_base(view, best.d2)
-    nadir = view.camera_centre[:2]
-    k = view.table_shift()
-    fits = []
     bgr_f = bgr.astype(np.float32)
-    for d_b, n_b, length in ((d1_b, d2_b, best.len1 * px), (d2_b, d1_b, best.len2 * px)):
-        dist = float((nadir - v_b) @ (-n_b))
-        band = max(dist, 0.0) * k
-        fit = _refine_edge(
-            bgr, bgr_f, camera, view, v_b, d_b, n_b, length, best.width_px * px, band
-        )
-        if fit is None:
-            raise NothingFoundError("corner edges too short or too weak to measure")
-        fits.append(fit)
-    la, lb = fits[0].line, fits[1].line
+    # Refine the best hypotheses in turn: one whose edges do not both show a top-face step
+    # at full resolution is dropped (it was a groove, a table line or a shadow).
+    refined = None
+    tried: list[_Hypothesis] = []
+    for h in hyps:
+        if len(tried) >= MAX_REFINE or h.score < 0.8:
+            break
+        if any(np.linalg.norm(h.vertex - o.vertex) * px < 0.004 for o in tried):
+            continue
+        tried.append(h)
+        refined = _refine_hypothesis(bgr, bgr_f, camera, view, h, plane_z)
+        if refined is not None and refined.fits[0].matched and refined.fits[1].matched:
+            break
+        refined = None
+    if refined is None:
+        raise NothingFoundError("no corner whose two edges are both found at full resolution")
+    best = tried[-1]
+    later = [h for h in hyps if h.score <= best.score and h is not best]
+    runner = next((h for h in later if np.linalg.norm(h.vertex - best.vertex) * px > 0.010), None)
+    margin = best.score - (runner.score if runner is not None else 0.0)
+    fits, corner_px, corner_base, dirs = (
+        refined.fits,
+        refined.corner_px,
+        refined.corner_base,
+        refined.dirs,
+    )
     fa, fb = fits[0].inlier_fraction, fits[1].inlier_fraction
-    v_und = intersect(la, lb)
-    if v_und is None:
-        raise NothingFoundError("the two frame edges are parallel")
-    corner_px = camera.distort_pixels(v_und[None])[0]
-    T = camera.base_from_camera
-    assert T is not None
-    corner_base = back_project_to_plane(camera, corner_px[None], T, plane_z)[0]
-
-    # directions on the plane from the refined lines: back-project two points of each
-    dirs = []
-    for line, d_guess in ((la, d1_b), (lb, d2_b)):
-        p0 = v_und + 40.0 * line.direction
-        p1 = v_und - 40.0 * line.direction
-        q = back_project_to_plane(camera, camera.distort_pixels(np.stack([p0, p1])), T, plane_z)
-        d = q[0, :2] - q[1, :2]
-        d /= np.linalg.norm(d)
-        dirs.append(d if d @ d_guess > 0 else -d)
+    v_b = view.view_to_base(best.vertex)
     seam = dirs[0] + dirs[1]
     seam /= np.linalg.norm(seam)
     ortho_err = abs(float(np.degrees(np.arccos(np.clip(dirs[0] @ dirs[1], -1, 1)))) - 90.0)
@@ -924,7 +959,7 @@ def locate_corner(
     # --- confidence ---------------------------------------------------------------------
     factors = {
         "edge support": float(np.clip(best.outer, 0, 1)),
-        "inner edges": float(np.clip(0.4 + best.inner, 0, 1)),
+        "inner edges": float(np.clip((best.inner - 0.2) / 0.4, 0, 1)),
         "edge fit": float(np.clip(min(fa, fb) / 0.6, 0, 1)),
         "top-face colour": 1.0 if fits[0].matched and fits[1].matched else 0.6,
         "right angle": float(np.clip(1.0 - (ortho_err - 1.5) / 3.0, 0, 1)),

@@ -27,12 +27,12 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.ndimage import gaussian_filter1d
 from scipy.spatial import cKDTree
 
 from app.errors import InputError, NothingFoundError
@@ -41,7 +41,33 @@ from app.vision.seam_ends import farthest_pair
 
 Array = NDArray[np.float64]
 
-_COS_SIDE = np.cos(np.deg2rad(50.0))  # outline points steeper than this to the path: end cap
+_COS_SIDE = np.cos(np.deg2rad(35.0))  # outline points steeper than this to the path: end cap
+
+
+@lru_cache(maxsize=64)
+def _kernel(sigma: float) -> Array:
+    radius = max(1, int(4.0 * sigma + 0.5))
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (x / sigma) ** 2)
+    out: Array = k / k.sum()
+    return out
+
+
+def gaussian_filter1d(values: Array, sigma: float, mode: str = "nearest") -> Array:
+    """1-D Gaussian smoothing of a short signal ("nearest" or "constant" zero padding).
+
+    The same as scipy.ndimage.gaussian_filter1d (truncate 4) for these modes; written out
+    because the path calls it dozens of times on a few hundred samples, where scipy's
+    per-call set-up costs more than the convolution.
+    """
+    k = _kernel(round(float(sigma), 3))
+    r = (len(k) - 1) // 2
+    if mode == "nearest":
+        padded = np.concatenate([np.full(r, values[0]), values, np.full(r, values[-1])])
+    else:
+        padded = np.concatenate([np.zeros(r), values, np.zeros(r)])
+    out: Array = np.convolve(padded, k, mode="valid")
+    return out
 
 
 @dataclass(frozen=True)
@@ -54,7 +80,7 @@ class PathOptions:
     min_elongation: float = 2.5  # length / mean width: a seam is a strip
     outline_sigma_px: float = 0.7  # smoothing before marching squares
     offset_sigma_px: float = 2.5  # smoothing of the centre offset along the path
-    iterations: int = 3  # rounds of cross-strip re-pairing
+    iterations: int = 2  # rounds of cross-strip re-pairing (a third changes < 0.01 px)
     join_gap_px: float = 40.0  # longest break between pieces of one seam that is bridged
     join_angle_deg: float = 25.0  # pieces must line up to within this
 
@@ -154,6 +180,7 @@ def _refine(
     outline_tangent: Array,
     label: NDArray[np.bool_],
     opts: PathOptions,
+    width_hint: float,
 ) -> tuple[Array, Array]:
     """One round of cross-strip pairing. Returns the new centerline and per-station widths."""
     h = opts.spacing_px
@@ -163,7 +190,13 @@ def _refine(
     rel = ol.points - spine[k]
     s = s_spine[k] + np.einsum("ij,ij->i", rel, tangent[k])
     d = np.einsum("ij,ij->i", rel, normal[k])
-    along = np.abs(np.einsum("ij,ij->i", outline_tangent, tangent[k])) > _COS_SIDE
+    # Judge "along the strip" against the strip's course over about a width, not the local
+    # tangent: near a square end the spine may still curl towards a corner, and the end's
+    # edge would then look like a side and pull it further.
+    sig = max(4.0, 0.7 * width_hint) / h
+    course = np.stack([gaussian_filter1d(spine[:, i], sig) for i in (0, 1)], axis=1)
+    course_t, _ = _frames(course)
+    along = np.abs(np.einsum("ij,ij->i", outline_tangent, course_t[k])) > _COS_SIDE
     use = along & ~ol.on_border
     n_st = len(spine)
     station = np.rint(s / h).astype(np.int64)
@@ -332,7 +365,7 @@ def strip_centerline(ol: Outline, opts: PathOptions) -> _Strip:
     width = np.array([w_est])
     for _ in range(opts.iterations):
         grown = _extend_straight(resample(spine, h), 1.5 * float(np.median(width)) + 2.0, h)
-        spine, width = _refine(grown, ol, outline_tangent, label, opts)
+        spine, width = _refine(grown, ol, outline_tangent, label, opts, float(np.median(width)))
     med_width = float(np.median(width))
     line, tips = _extend_to_outline(spine, ol, med_width)
     return _Strip(centerline=resample(line, h), width=med_width, tips=tips)

@@ -1,0 +1,119 @@
+"""Corner locator benchmark: the robust locator and the thesis' literal method, side by side.
+
+  python -m bench.run_all --only locate        (or: python -m bench.bench_locate OUT_DIR)
+
+Renders 100 fresh plain-table and 100 cluttered-table scenes with the team renderer
+(``datasets.synthetic.fixed_set``, seeds below, a randomised camera per image) once into
+OUT_DIR/locate_cache/, then runs both locators on every image with ``--plane-z`` the true
+profile height. Reported per table: located %, mean / median / max error (mm, on the plane,
+located corners only), wrong corners (> 10 mm off: worse than none), ms per frame (one
+thread; the robust locator's time includes building the top-view map of each image's camera).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+N_SCENES = 100
+SEEDS = {"plain": 7101, "cluttered": 7102}  # fresh: tests use other seeds
+WRONG_MM = 10.0
+
+
+def _render_cache(root: Path, table: str, n: int, seed: int) -> Path:
+    from datasets.synthetic.fixed_set import write_fixed_set
+
+    d = root / table
+    truth = d / "truth.json"
+    if truth.is_file():
+        data = json.loads(truth.read_text())
+        if len(data["images"]) >= n and data.get("seed") == seed:
+            return d
+    write_fixed_set(d, n, seed, table=table, progress=False)
+    return d
+
+
+def _summary(errors: list[float | None], times_ms: list[float]) -> dict[str, Any]:
+    found = np.array([e for e in errors if e is not None], dtype=np.float64)
+    n = len(errors)
+    return {
+        "scenes": n,
+        "located_pct": round(100.0 * len(found) / max(n, 1), 1),
+        "mean_mm": round(float(found.mean()), 3) if found.size else None,
+        "median_mm": round(float(np.median(found)), 3) if found.size else None,
+        "max_mm": round(float(found.max()), 3) if found.size else None,
+        "wrong_gt_10mm": int((found > WRONG_MM).sum()),
+        "ms_per_frame_median": round(float(np.median(times_ms)), 1) if times_ms else None,
+        "ms_per_frame_max": round(float(np.max(times_ms)), 1) if times_ms else None,
+    }
+
+
+def evaluate(set_dir: Path, limit: int | None = None) -> dict[str, Any]:
+    """Both locators on one rendered set; per-image rows and summaries."""
+    import cv2
+
+    from app.errors import NothingFoundError
+    from app.vision import corner_topview
+    from app.vision.corner_literal import locate_corner_literal
+    from app.vision.corner_locator import locate_corner
+    from calibration.camera_io import load_camera
+
+    cv2.setNumThreads(1)
+    truth = json.loads((set_dir / "truth.json").read_text())["images"][:limit]
+    rows = []
+    err_r: list[float | None] = []
+    err_l: list[float | None] = []
+    t_r: list[float] = []
+    t_l: list[float] = []
+    for rec in truth:
+        image = cv2.imread(str(set_dir / rec["file"]), cv2.IMREAD_COLOR)
+        camera = load_camera(set_dir / rec["camera"])
+        z = float(rec["plane_z"])
+        true_xy = np.asarray(rec["corner_base_m"][:2])
+        row: dict[str, Any] = {"file": rec["file"], "colour": rec.get("colour")}
+        corner_topview._CACHE.clear()  # each image's camera: count the map in its time
+        t0 = time.perf_counter()
+        try:
+            res = locate_corner(image, camera, z)
+            e: float | None = float(np.linalg.norm(res.corner_base_m[:2] - true_xy) * 1e3)
+            row["robust_confidence"] = round(res.confidence, 3)
+        except NothingFoundError as exc:
+            e = None
+            row["robust_error"] = str(exc)
+        t_r.append(1e3 * (time.perf_counter() - t0))
+        err_r.append(e)
+        row["robust_mm"] = None if e is None else round(e, 3)
+        t0 = time.perf_counter()
+        try:
+            lit = locate_corner_literal(image, camera, z)
+            el: float | None = float(np.linalg.norm(lit.corner_base_m[:2] - true_xy) * 1e3)
+        except NothingFoundError:
+            el = None
+        t_l.append(1e3 * (time.perf_counter() - t0))
+        err_l.append(el)
+        row["literal_mm"] = None if el is None else round(el, 3)
+        rows.append(row)
+    return {"robust": _summary(err_r, t_r), "literal": _summary(err_l, t_l), "rows": rows}
+
+
+def main(out_dir: Path | str, n: int = N_SCENES) -> dict[str, Any]:
+    out = Path(out_dir)
+    cache = out / "locate_cache"
+    result: dict[str, Any] = {"n_per_table": n, "seeds": SEEDS}
+    per_image: dict[str, Any] = {}
+    for table, seed in SEEDS.items():
+        d = _render_cache(cache, table, n, seed)
+        ev = evaluate(d, limit=n)
+        per_image[table] = ev.pop("rows")
+        result[table] = ev
+    (out / "locate_rows.json").write_text(json.dumps(per_image, indent=1) + "\n")
+    return result
+
+
+if __name__ == "__main__":
+    print(json.dumps(main(Path(sys.argv[1] if len(sys.argv) > 1 else "bench/results")), indent=2))
