@@ -266,7 +266,7 @@ def test_pointset_on_the_weldment_clouds(
 
 
 def test_fixed_with_board_views(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    from calibration.boards import Chessboard, render_chessboard
+    from calibration.boards import Chessboard, pixel_grid_rays, render_chessboard
     from calibration.se3 import make_transform, rotvec_to_matrix
 
     camera = dataclasses.replace(default_station().camera, flange_from_camera=None, name="fixed")
@@ -279,8 +279,11 @@ def test_fixed_with_board_views(tmp_path: Path, capsys: pytest.CaptureFixture[st
         make_transform(rotvec_to_matrix([np.pi + 0.3, 0.1, 0.0]), [0.38, -0.12, 0.03]),
     ]
     views = []
+    rays = pixel_grid_rays(camera, 2)
     for i, T in enumerate(poses):
-        image = render_chessboard(camera, invert(base_from_camera) @ T, board, supersample=2)
+        image = render_chessboard(
+            camera, invert(base_from_camera) @ T, board, supersample=2, rays=rays
+        )
         cv2.imwrite(str(tmp_path / f"fixed_{i}.png"), image)
         views.append({"image": f"fixed_{i}.png", "base_from_board": pose_list(T)})
     views.append({"image": "blank.png", "base_from_board": pose_list(poses[0])})

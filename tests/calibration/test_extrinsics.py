@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from app.errors import InputError
-from calibration.boards import Chessboard, detect_chessboard, render_chessboard
+from calibration.boards import Chessboard, detect_chessboard, pixel_grid_rays, render_chessboard
 from calibration.camera import CameraModel
 from calibration.extrinsics import (
     fixed_from_board_views,
@@ -43,9 +43,10 @@ def _board_poses() -> list[np.ndarray]:
 def test_board_views_round_trip() -> None:
     rng = np.random.default_rng(0)
     views = []
+    rays = pixel_grid_rays(CAMERA, 2)  # the same for every view: computed once
     for i, base_from_board in enumerate(_board_poses()):
         image = render_chessboard(
-            CAMERA, invert(BASE_FROM_CAMERA) @ base_from_board, BOARD, supersample=2
+            CAMERA, invert(BASE_FROM_CAMERA) @ base_from_board, BOARD, supersample=2, rays=rays
         )
         noisy = np.clip(image + rng.normal(0, 2.0, image.shape), 0, 255).astype(np.uint8)
         corners = detect_chessboard(noisy, BOARD)

@@ -180,3 +180,12 @@ def test_pose_file_forms_and_errors(tmp_path: Path) -> None:
             load_pose_file(path)
         assert str(path) in str(info.value)
         assert "\n" not in str(info.value)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("pixel_noise", [0.2, 0.5])
+def test_noisy_budget_over_twenty_trials(pixel_noise: float) -> None:
+    """The benchmark's figure as a test: mean error over 20 stations sets of 25 poses."""
+    errors = np.array([_noisy(1000 + seed, 25, pixel_noise) for seed in range(20)])
+    assert errors[:, 0].mean() <= 0.1
+    assert errors[:, 1].mean() <= 0.5e-3
