@@ -25,6 +25,7 @@ import abc
 import enum
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -193,3 +194,11 @@ class Robot(abc.ABC):
 
     @abc.abstractmethod
     def _unlock_protective_stop(self) -> None: ...
+
+
+def make_robot(config: Any, source: str = "robot") -> Robot:
+    """Same as ``app.robots.make_robot`` (kept here for callers that import it from this
+    module); the backend table lives in ``app.robots.backends``."""
+    from app.robots.backends import make_robot as _make
+
+    return _make(config, source)

@@ -418,6 +418,8 @@ def plan_path_profile(
     T = np.concatenate([[0.0], np.cumsum(dT)])
     total = float(T[-1])
     t_s = np.linspace(0.0, total, max(2, math.ceil(total / dt) + 1)) if total > 0 else np.zeros(1)
+    # Include the instants the arm stands at a waypoint (blend radius 0) exactly.
+    t_s = np.unique(np.concatenate([t_s, T[stops]]))
     keep = np.concatenate([[True], np.diff(T) > 0])
     Tk, Sk = T[keep], S[keep]
     s_s = np.interp(t_s, Tk, Sk)

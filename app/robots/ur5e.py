@@ -43,6 +43,9 @@ JOINT_LIMITS_RAD = np.array(
 MAX_JOINT_SPEED_RAD_S = math.pi
 
 _TWO_PI = 2.0 * math.pi
+# Tolerance for the cosines at the wrist and elbow singularities (a straight arm is at the
+# edge of reach, where rounding alone pushes cos q3 past 1 by ~1e-9).
+_SINGULAR_EPS = 1e-6
 
 
 def _dh(a: float, d: float, alpha: float, theta: float) -> Array:
@@ -56,6 +59,16 @@ def _dh(a: float, d: float, alpha: float, theta: float) -> Array:
             [0.0, 0.0, 0.0, 1.0],
         ]
     )
+
+
+def _inv(T: Array) -> Array:
+    """Inverse of a rigid 4x4 transform (R^T, -R^T t)."""
+    out = np.empty((4, 4))
+    Rt = T[:3, :3].T
+    out[:3, :3] = Rt
+    out[:3, 3] = -Rt @ T[:3, 3]
+    out[3] = (0.0, 0.0, 0.0, 1.0)
+    return out
 
 
 def _wrap(angle: float) -> float:
@@ -135,23 +148,24 @@ class UR5eKinematics:
         sols: list[list[float]] = []
         for q1 in q1_options:
             T01 = _dh(self.a[0], d1, self.alpha[0], q1)
-            T16 = invert(T01) @ T
+            T16 = _inv(T01) @ T
             c5 = max(-1.0, min(1.0, T16[2, 2]))
             if abs(T16[2, 2]) > 1.0 + 1e-9:
                 continue
             base5 = math.acos(c5)
             for q5 in (base5, -base5):
                 s5 = math.sin(q5)
-                if abs(s5) < 1e-10:
+                # acos near 1 gives |q5| ~ 1e-8 from rounding alone: treat that as singular
+                if abs(s5) < _SINGULAR_EPS:
                     q6 = q6_hint
                 else:
                     q6 = math.atan2(-T16[2, 1] / s5, T16[2, 0] / s5)
                 T45 = _dh(self.a[4], d5, self.alpha[4], q5)
                 T56 = _dh(self.a[5], d6, self.alpha[5], q6)
-                T14 = T16 @ invert(T45 @ T56)
+                T14 = T16 @ _inv(T45 @ T56)
                 x, y = T14[0, 3], T14[1, 3]
                 c3 = (x * x + y * y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
-                if abs(c3) > 1.0 + 1e-9:
+                if abs(c3) > 1.0 + _SINGULAR_EPS:
                     continue
                 c3 = max(-1.0, min(1.0, c3))
                 base3 = math.acos(c3)
@@ -178,22 +192,19 @@ class UR5eKinematics:
         where that brings it closer and stays inside the joint limits. None when no solution
         fits the limits."""
         sols = np.asarray(solutions, dtype=np.float64).reshape(-1, 6)
+        if len(sols) == 0:
+            return None
         ref = np.asarray(q_ref, dtype=np.float64).reshape(6)
         limits = np.asarray(self.joint_limits, dtype=np.float64)
-        best: Array | None = None
-        best_cost = math.inf
-        for sol in sols:
-            shifted = ref + (np.mod(sol - ref + math.pi, _TWO_PI) - math.pi)
-            # The shifted angle may break a limit where the unshifted one does not: try both.
-            for j in range(6):
-                if abs(shifted[j]) > limits[j] + 1e-9:
-                    alt = shifted[j] - math.copysign(_TWO_PI, shifted[j])
-                    shifted[j] = alt
-            if np.any(np.abs(shifted) > limits + 1e-9):
-                continue
-            cost = float(np.max(np.abs(shifted - ref)))
-            if cost < best_cost:
-                best, best_cost = shifted, cost
+        shifted = ref + (np.mod(sols - ref + math.pi, _TWO_PI) - math.pi)
+        # The shift nearest the reference may break a limit the other side of it does not.
+        over = np.abs(shifted) > limits + 1e-9
+        shifted = np.where(over, shifted - np.copysign(_TWO_PI, shifted), shifted)
+        valid = np.all(np.abs(shifted) <= limits + 1e-9, axis=1)
+        if not np.any(valid):
+            return None
+        cost = np.where(valid, np.max(np.abs(shifted - ref), axis=1), np.inf)
+        best: Array = shifted[int(np.argmin(cost))].copy()
         return best
 
     def ik_nearest(self, base_from_tcp: ArrayLike, q_ref: ArrayLike) -> Array | None:

@@ -30,7 +30,6 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.spatial.transform import Rotation
 
 from app.errors import SafetyError
 from app.planning.toolpath import Toolpath
@@ -213,15 +212,14 @@ def _follow_segment(
     """IK along the straight TCP line from T_from to T_to (both base_from_tcp), starting at
     q_from. Returns (q at T_to or None, largest per-step joint change, the chain)."""
     length = float(np.linalg.norm(T_to[:3, 3] - T_from[:3, 3]))
-    r_rel = Rotation.from_matrix(T_from[:3, :3].T @ T_to[:3, :3])
-    angle = float(np.linalg.norm(r_rel.as_rotvec()))
+    rotvec = matrix_rotvec(T_from[:3, :3].T @ T_to[:3, :3])
+    angle = float(np.linalg.norm(rotvec))
     n = max(
         1,
         math.ceil(length / limits.segment_check_step_m - 1e-9),
         math.ceil(angle / ROTATION_CHECK_STEP_RAD - 1e-9),
     )
-    rotvec = r_rel.as_rotvec()
-    R0 = Rotation.from_matrix(T_from[:3, :3])
+    R0 = T_from[:3, :3]
     q = q_from
     chain = [q_from]
     for k in range(1, n + 1):
@@ -230,7 +228,7 @@ def _follow_segment(
             T = T_to
         else:
             T = np.eye(4)
-            T[:3, :3] = (R0 * Rotation.from_rotvec(rotvec * f)).as_matrix()
+            T[:3, :3] = R0 @ rotvec_matrix(rotvec * f)
             T[:3, 3] = T_from[:3, 3] + f * (T_to[:3, 3] - T_from[:3, 3])
             axis = _in_box(T[:3, 3], limits)
             if axis >= 0:
@@ -322,9 +320,7 @@ def validate_toolpath(
         if q_i is None:
             continue
         length = float(np.linalg.norm(T_i[:3, 3] - T_prev[:3, 3]))
-        angle = float(
-            np.linalg.norm(Rotation.from_matrix(T_prev[:3, :3].T @ T_i[:3, :3]).as_rotvec())
-        )
+        angle = float(np.linalg.norm(matrix_rotvec(T_prev[:3, :3].T @ T_i[:3, :3])))
         seg_len[i] = length
         if max_step > limits.max_joint_jump_rad:
             steps = np.abs(np.diff(np.asarray(chain), axis=0))
@@ -372,9 +368,45 @@ def _pose_matrix(pose: Array) -> Array | None:
     if np.linalg.norm(pose[3:]) > 1e6:
         return None
     T = np.eye(4)
-    T[:3, :3] = Rotation.from_rotvec(pose[3:]).as_matrix()
+    T[:3, :3] = rotvec_matrix(pose[3:])
     T[:3, 3] = pose[:3]
     return T
+
+
+# Rodrigues' formulas written out: scipy's Rotation costs ~0.3 ms per call, which dominated
+# validating a 500-waypoint path.
+def rotvec_matrix(rv: Array) -> Array:
+    """Axis-angle vector (3,) -> 3x3 rotation."""
+    x, y, z = float(rv[0]), float(rv[1]), float(rv[2])
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-12:
+        return np.eye(3)
+    x, y, z = x / angle, y / angle, z / angle
+    c, s = math.cos(angle), math.sin(angle)
+    C = 1.0 - c
+    return np.array(
+        [
+            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+            [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+            [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+        ]
+    )
+
+
+def matrix_rotvec(R: Array) -> Array:
+    """3x3 rotation -> axis-angle vector with angle in [0, pi]."""
+    cos_a = max(-1.0, min(1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
+    angle = math.acos(cos_a)
+    if angle < 1e-9:
+        return np.zeros(3)
+    if angle > math.pi - 1e-6:
+        # near pi the antisymmetric part vanishes: the axis is the dominant column of R + I
+        M = R + np.eye(3)
+        col = int(np.argmax(np.linalg.norm(M, axis=0)))
+        axis = M[:, col] / np.linalg.norm(M[:, col])
+        return axis * angle
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2.0 * math.sin(angle))
+    return axis * angle
 
 
 def _check_blends(toolpath: Toolpath, q_sol: Array, seg_len: Array, out: _Collector) -> None:

@@ -63,6 +63,7 @@ CONTROLLER_VERSION = (5, 11, 1, 108318)  # an e-Series: ur_rtde then runs at 500
 # the rate, and 2 cores are shared with the rest of the suite.
 MAX_SEND_HZ = 250.0
 TICK_S = 0.004
+SETTLE_S = 0.012
 
 # RTDE types: name -> struct format
 _TYPES = {
@@ -395,7 +396,9 @@ class Controller:
         if q is not None:
             self.q = q
             self.log.motion.append((now, q.tolist()))
-        if finished:
+        # A real arm decelerates to rest before the script reports done; this emulator stops
+        # dead, so it holds still for a few data packages before "done", like a settled arm.
+        if finished and now - self._motion.t_start >= self._motion.t_rel[-1] + SETTLE_S:
             self._motion = None
             self._done()
 
