@@ -37,14 +37,19 @@ def check_out_dir(out: str | os.PathLike[str]) -> Path:
     return path
 
 
+def is_cluttered(table: str, index: int) -> bool:
+    """Whether image ``index`` of a set with table choice ``table`` has a cluttered table."""
+    if table not in TABLES:
+        raise InputError(f"table: expected one of {', '.join(TABLES)}, got {table!r}")
+    return {"mixed": index % 2 == 1, "plain": False, "cluttered": True}[table]
+
+
 def fixed_sample(
     seed: int, index: int, *, clean: bool = False, table: str = "mixed", vary_camera: bool = True
 ) -> tuple[FrameScene, Any, Any, dict[str, Any]]:
     """Scene, camera, rendering and truth record of image ``index`` of a set."""
-    if table not in TABLES:
-        raise InputError(f"table: expected one of {', '.join(TABLES)}, got {table!r}")
+    cluttered = is_cluttered(table, index)
     rng = np.random.default_rng([seed, index])
-    cluttered = {"mixed": index % 2 == 1, "plain": False, "cluttered": True}[table]
     scene = sample_scene(rng, cluttered=cluttered, clean=clean)
     camera = fixed_camera(rng if vary_camera else None)
     rendered = render(scene, camera, camera.base_from_camera, rng=rng)
@@ -89,6 +94,7 @@ def write_fixed_set(
     from tqdm import tqdm
 
     root = check_out_dir(out)
+    is_cluttered(table, 0)  # reject a bad choice before any work
     if n <= 0:
         raise InputError(f"n: expected a positive count, got {n}")
     records = []

@@ -534,6 +534,18 @@ def _profile_albedo(scene: FrameScene, hits: _Hits, idx: NDArray[np.intp]) -> tu
                 albedo[on] = core
             else:
                 albedo[on] *= 0.8
+    # the weld bead also runs down the outer walls' vertical corner edge (shown, not labelled:
+    # the seam mask is the top-face strip the tool cleans)
+    walls_outer = np.nonzero(kind == OUTER_WALL)[0]
+    if walls_outer.size:
+        fc = _srgb_to_linear(scene.flash_colour)
+        for c in scene.corners:
+            if c.flash is None:
+                continue
+            ex, ey = c.outer_local
+            dist = np.abs(x[walls_outer] - ex) + np.abs(y[walls_outer] - ey)
+            on_edge = walls_outer[dist < c.flash.wall_half_width]
+            albedo[on_edge] = fc
     cl = hits.cleaned[idx]
     if np.any(cl > 0):
         trace = core if scene.foil else base * 1.03

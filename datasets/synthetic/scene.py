@@ -74,6 +74,7 @@ class Flash:
     height: NDArray[np.float32]
     centre_n: NDArray[np.float64]
     removed: NDArray[np.bool_]
+    wall_half_width: float = 0.0015  # the bead down the outer walls' vertical corner edge
 
     @property
     def present(self) -> NDArray[np.bool_]:
@@ -393,30 +394,34 @@ def make_flash(
         # a gap with short tapered ends (the melt thins out before it stops)
         amp = amp * np.clip((np.abs(s - at) - gap / 2) / 0.0006, 0.0, 1.0) ** 0.5
 
-    S, N = np.meshgrid(s, n, indexing="ij")
-    d = (N - centre[:, None]) / half[:, None]
+    n32 = n.astype(np.float32)
+    d = (n32[None, :] - centre[:, None].astype(np.float32)) / half[:, None].astype(np.float32)
     rough = rng.uniform(0.1, 0.35)
-    profile = np.clip(1.0 - d * d, 0.0, None) ** rng.uniform(0.3, 0.7)
-    height = amp[:, None] * profile
+    profile = np.maximum(1.0 - d * d, 0.0) ** np.float32(rng.uniform(0.3, 0.7))
+    height = amp[:, None].astype(np.float32) * profile
 
-    # blobs: lumps of melt that stick out sideways
+    # blobs: lumps of melt that stick out sideways (each computed in its own window)
     for _ in range(rng.integers(0, 6)):
         bs = rng.uniform(0.0, length)
+        row = min(int((bs - s0) / cell), rows - 1)
         side = rng.choice([-1.0, 1.0])
-        bn = centre[min(int((bs - s0) / cell), rows - 1)] + side * half[
-            min(int((bs - s0) / cell), rows - 1)
-        ] * rng.uniform(0.3, 1.1)
+        bn = centre[row] + side * half[row] * rng.uniform(0.3, 1.1)
         r = rng.uniform(0.0005, 0.0018)
         bh = rng.uniform(0.5, 1.3) * h0.mean()
-        q = ((S - bs) ** 2 + (N - bn) ** 2) / (r * r)
-        height = np.maximum(height, bh * np.clip(1.0 - q, 0.0, None) ** 0.5)
+        a0, a1 = max(int((bs - r - s0) / cell), 0), min(int((bs + r - s0) / cell) + 2, rows)
+        b0, b1 = max(int((bn - r - n0) / cell), 0), min(int((bn + r - n0) / cell) + 2, cols)
+        if a0 >= a1 or b0 >= b1:
+            continue
+        q = ((s[a0:a1, None] - bs) ** 2 + (n[None, b0:b1] - bn) ** 2) / (r * r)
+        blob = (bh * np.sqrt(np.maximum(1.0 - q, 0.0))).astype(np.float32)
+        np.maximum(height[a0:a1, b0:b1], blob, out=height[a0:a1, b0:b1])
 
     # fine roughness of the melt surface (kept positive only where there is flash)
     grain = rng.normal(0.0, 1.0, size=(rows // 16 + 2, cols // 16 + 2))
     import cv2
 
     grain = cv2.resize(grain.astype(np.float32), (cols, rows), interpolation=cv2.INTER_CUBIC)
-    height = height * (1.0 + rough * 0.2 * grain)
+    height *= 1.0 + np.float32(rough * 0.2) * grain
     height[height < FLASH_THRESHOLD_M * 0.5] = 0.0
     return Flash(
         s0=float(s0),
@@ -425,6 +430,7 @@ def make_flash(
         height=height.astype(np.float32),
         centre_n=centre,
         removed=np.zeros(height.shape, dtype=bool),
+        wall_half_width=float(np.interp(0.0, s, half)) * 0.8,
     )
 
 

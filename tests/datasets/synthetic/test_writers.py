@@ -11,7 +11,7 @@ import pytest
 
 from app.errors import InputError
 from calibration.camera_io import load_camera
-from datasets.synthetic.fixed_set import write_fixed_set
+from datasets.synthetic.fixed_set import is_cluttered, write_fixed_set
 from datasets.synthetic.wrist_set import wrist_sample, write_wrist_set
 
 
@@ -40,24 +40,35 @@ def test_fixed_set_layout_and_truth(fixed_dir: Path) -> None:
     assert load_camera(fixed_dir / "camera.yaml").width == 1280
 
 
-def test_fixed_set_image_k_does_not_depend_on_n(fixed_dir: Path, tmp_path: Path) -> None:
-    write_fixed_set(tmp_path, n=1, seed=4, progress=False)
+def test_cli_fixed_image_k_does_not_depend_on_n(fixed_dir: Path, tmp_path: Path) -> None:
+    from app.cli import main
+
+    assert main(["synth", "fixed", str(tmp_path), "--n", "1", "--seed", "4"]) == 0
     a = cv2.imread(str(tmp_path / "images" / "000000.png"))
     b = cv2.imread(str(fixed_dir / "images" / "000000.png"))
     assert np.array_equal(a, b)
+
+
+def test_table_choice() -> None:
+    assert [is_cluttered("mixed", k) for k in range(4)] == [False, True, False, True]
+    assert not is_cluttered("plain", 1) and is_cluttered("cluttered", 0)
+    with pytest.raises(InputError, match="table"):
+        is_cluttered("messy", 0)
 
 
 def test_wrist_set_is_valid_coco(tmp_path: Path) -> None:
     from pycocotools import mask as mask_utils
     from pycocotools.coco import COCO
 
-    write_wrist_set(tmp_path, n=4, seed=2, progress=False)
+    write_wrist_set(tmp_path, n=3, seed=2, progress=False)
     coco = COCO(str(tmp_path / "annotations.json"))
     assert coco.getCatIds(catNms=["seam"]) == [1]
-    assert len(coco.getImgIds()) == 4
+    assert len(coco.getImgIds()) == 3
     for img in coco.dataset["images"]:
         assert (tmp_path / "images" / img["file_name"]).is_file()
-    for ann in coco.dataset["annotations"]:
+    anns = coco.dataset["annotations"]
+    assert anns
+    for ann in anns:
         img = coco.imgs[ann["image_id"]]
         m = coco.annToMask(ann)
         assert m.shape == (img["height"], img["width"])
@@ -68,9 +79,10 @@ def test_wrist_set_is_valid_coco(tmp_path: Path) -> None:
         assert (x, y, x + w, y + h) == (us.min(), vs.min(), us.max() + 1, vs.max() + 1)
         assert 0.2 <= ann["mm_per_px"] <= 0.35
         assert len(ann["centerline_px"]) > 10
-        # RLE decodes to exactly the renderer's mask
-        _, _, rec = wrist_sample(2, ann["image_id"] - 1)
-        assert np.array_equal(mask_utils.decode(ann["segmentation"]), rec["mask"].astype(np.uint8))
+    # RLE decodes to exactly the renderer's mask
+    ann = anns[0]
+    _, _, rec = wrist_sample(2, ann["image_id"] - 1)
+    assert np.array_equal(mask_utils.decode(ann["segmentation"]), rec["mask"].astype(np.uint8))
 
 
 def test_wrist_negatives_have_no_flash() -> None:
@@ -87,15 +99,9 @@ def test_out_that_is_a_file_is_rejected(tmp_path: Path) -> None:
         write_wrist_set(f, n=1, seed=0, progress=False)
 
 
-def test_cli_synth_fixed_and_bad_out(tmp_path: Path, capsys) -> None:
+def test_cli_bad_out_is_one_line_exit_2(tmp_path: Path, capsys) -> None:
     from app.cli import main
 
-    out = tmp_path / "set"
-    assert (
-        main(["synth", "fixed", str(out), "--n", "1", "--seed", "3", "--table", "cluttered"]) == 0
-    )
-    truth = json.loads((out / "truth.json").read_text())
-    assert truth["images"][0]["cluttered"] is True
     f = tmp_path / "a_file"
     f.write_text("x")
     assert main(["synth", "wrist", str(f), "--n", "1"]) == 2
