@@ -50,5 +50,8 @@ def make_robot(
 
     A bad mapping raises InputError naming ``source`` and the key."""
     if isinstance(config, Mapping):
-        config = validate_config(dict(config), _RobotSection, source)  # type: ignore[type-var]
-    return ROBOT_BACKENDS[config.type](config)
+        checked: Any = validate_config(dict(config), _RobotSection, source)  # type: ignore[type-var]
+        cfg: SimRobotConfig | URRTDERobotConfig = checked
+    else:
+        cfg = config
+    return ROBOT_BACKENDS[cfg.type](cfg)

@@ -44,7 +44,19 @@ from app.robots.validation import (
 Array = NDArray[np.float64]
 
 
-class SafetyState(str, enum.Enum):
+def single_move(pose: ArrayLike, speed: float, accel: float) -> Toolpath:
+    """A one-waypoint Toolpath: a plain moveL, validated like any path."""
+    return Toolpath(
+        np.asarray(pose, dtype=np.float64).reshape(1, 6),
+        np.array([speed], dtype=np.float64),
+        np.array([accel], dtype=np.float64),
+        np.zeros(1),
+        np.zeros(1, dtype=np.bool_),
+        np.full(1, -1, dtype=np.int64),
+    )
+
+
+class SafetyState(enum.StrEnum):
     NORMAL = "normal"
     PROTECTIVE_STOP = "protective_stop"
     EMERGENCY_STOP = "emergency_stop"
@@ -139,7 +151,7 @@ class Robot(abc.ABC):
             raise SafetyError(
                 f"moveL rejected, nothing sent: pose must have 6 values, got {p.shape[0]}"
             )
-        path = Toolpath(p.reshape(1, 6), [speed], [accel], [0.0], [False], [-1])
+        path = single_move(p, speed, accel)
         st = self._require_motion_allowed()
         report = validate_toolpath(path, self.kinematics, self.limits, st.q)
         self.last_report = report

@@ -32,7 +32,7 @@ from scipy.spatial.transform import Rotation, Slerp
 from app.planning.toolpath import Toolpath
 from app.robots.config import SimRobotConfig
 from app.robots.errors import ConnectionLostError, EmergencyStopError, ProtectiveStopError
-from app.robots.robot import Robot, RobotState, SafetyState
+from app.robots.robot import Robot, RobotState, SafetyState, single_move
 from app.robots.ur5e import JOINT_LIMITS_RAD, UR5eKinematics
 from app.robots.validation import ValidationReport
 
@@ -263,7 +263,7 @@ class SimRobot(Robot):
     def _move_linear(
         self, pose: Array, speed: float, accel: float, report: ValidationReport
     ) -> None:
-        path = Toolpath(pose.reshape(1, 6), [speed], [accel], [0.0], [False], [-1])
+        path = single_move(pose, speed, accel)
         self._run_path(path, report, "moveL")
 
     def _move_path(self, toolpath: Toolpath, report: ValidationReport) -> None:

@@ -137,7 +137,7 @@ class URRTDERobot(Robot):
             raise ConnectionLostError(
                 f"could not connect to the UR controller at {host} (ur_rtde: {exc.message})"
             ) from None
-        except _Deadline:
+        except _DeadlineError:
             self._kill_driver()
             raise ControlScriptError(
                 f"control script never started on {host} (no answer within {CONNECT_DEADLINE_S:.0f} s)"
@@ -166,7 +166,13 @@ class URRTDERobot(Robot):
                 self._call("disconnect", CALL_DEADLINE_S)
                 self._pipe.send(["exit", {}])
                 self._proc.wait(timeout=2.0)
-        except (_Deadline, _DriverError, ConnectionLostError, OSError, subprocess.TimeoutExpired):
+        except (
+            _DeadlineError,
+            _DriverError,
+            ConnectionLostError,
+            OSError,
+            subprocess.TimeoutExpired,
+        ):
             pass
         finally:
             self._kill_driver()
@@ -224,7 +230,7 @@ class URRTDERobot(Robot):
         while True:
             left = end - time.monotonic()
             if left <= 0:
-                raise _Deadline(method)
+                raise _DeadlineError(method)
             try:
                 ready = self._pipe.poll(min(left, 0.05))
             except EOFError:
@@ -261,7 +267,7 @@ class URRTDERobot(Robot):
         while True:
             try:
                 st = self._call("state", CALL_DEADLINE_S)
-            except (_Deadline, _DriverError) as exc:
+            except (_DeadlineError, _DriverError) as exc:
                 self._kill_driver()
                 raise ConnectionLostError(
                     f"{self.name}: {what} failed and the state cannot be read ({exc})"
@@ -296,7 +302,7 @@ class URRTDERobot(Robot):
         self.sent.append((method, time.monotonic()))
         try:
             ok = self._call(method, deadline_s, **kwargs)
-        except _Deadline:
+        except _DeadlineError:
             self._kill_driver()
             raise ConnectionLostError(
                 f"{self.name}: {method} did not finish within {deadline_s:.1f} s; driver stopped, motion not retried"
@@ -320,7 +326,7 @@ class URRTDERobot(Robot):
     def _state(self) -> RobotState:
         try:
             st = self._call("state", CALL_DEADLINE_S)
-        except (_Deadline, _DriverError) as exc:
+        except (_DeadlineError, _DriverError) as exc:
             self._kill_driver()
             raise ConnectionLostError(f"{self.name}: state cannot be read ({exc})") from None
         q = np.asarray(st["q"], dtype=np.float64)
@@ -392,7 +398,7 @@ def path_rows(toolpath: Toolpath) -> list[list[float]]:
     return [[float(x) for x in row] for row in rows]
 
 
-class _Deadline(Exception):
+class _DeadlineError(Exception):
     pass
 
 

@@ -19,6 +19,7 @@ watches the receive interface and sends ``["event", "connection_lost", detail]``
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import select
@@ -65,10 +66,8 @@ class Channel:
 
     def close(self) -> None:
         for fd in (self.read_fd, self.write_fd):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:
-                pass
 
 
 class _Driver:

@@ -97,9 +97,10 @@ class ValidationReport:
             "waypoints": int(len(self.joint_solutions)),
             "estimated_duration_s": round(self.estimated_duration_s, 4),
             "min_abs_sin_q5": round(self.min_abs_sin_q5, 5),
-            "joint_solutions": np.where(
-                np.isfinite(self.joint_solutions), self.joint_solutions, None
-            ).tolist(),
+            "joint_solutions": [
+                [float(x) if math.isfinite(x) else None for x in row]
+                for row in self.joint_solutions
+            ],
         }
 
 
@@ -405,7 +406,9 @@ def matrix_rotvec(R: Array) -> Array:
         col = int(np.argmax(np.linalg.norm(M, axis=0)))
         axis = M[:, col] / np.linalg.norm(M[:, col])
         return axis * angle
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (2.0 * math.sin(angle))
+    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (
+        2.0 * math.sin(angle)
+    )
     return axis * angle
 
 
@@ -461,7 +464,7 @@ def validate_joint_move(
     q0 = check_start(q_start, kinematics, out)
     if qt.shape != (6,) or not np.all(np.isfinite(qt)):
         out.add(0, "finite", f"target must be 6 finite joint angles, got {qt.tolist()}")
-    if not (math.isfinite(speed) and 0 < speed):
+    if not (math.isfinite(speed) and speed > 0):
         out.add(0, "finite", f"joint speed must be finite and > 0 rad/s, got {speed}")
     elif speed > limits.max_joint_speed_rad_s:
         out.add(
@@ -469,7 +472,7 @@ def validate_joint_move(
             "joint_speed",
             f"joint speed {_fmt(speed)} rad/s > {_fmt(limits.max_joint_speed_rad_s)} rad/s",
         )
-    if not (math.isfinite(accel) and 0 < accel):
+    if not (math.isfinite(accel) and accel > 0):
         out.add(0, "finite", f"joint acceleration must be finite and > 0 rad/s^2, got {accel}")
     elif accel > limits.max_joint_accel_rad_s2:
         out.add(

@@ -45,5 +45,8 @@ def make_tool(
     """A tool (not yet connected) for a config object or a mapping with ``type:``; a bad
     mapping raises InputError naming ``source`` and the key."""
     if isinstance(config, Mapping):
-        config = validate_config(dict(config), _ToolSection, source)  # type: ignore[type-var]
-    return TOOL_BACKENDS[config.type](config)
+        checked: Any = validate_config(dict(config), _ToolSection, source)  # type: ignore[type-var]
+        cfg: SerialToolConfig | SimToolConfig = checked
+    else:
+        cfg = config
+    return TOOL_BACKENDS[cfg.type](cfg)

@@ -31,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
+from typing import Any
 
 from app.tools.config import SerialToolConfig
 from app.tools.tool import (
@@ -93,7 +94,7 @@ class SerialTool(Tool):
     def __init__(self, config: SerialToolConfig) -> None:
         self.config = config
         self.name = f"tool on {config.port}"
-        self._serial = None  # serial.Serial
+        self._serial: Any = None  # serial.Serial once connected
         self._lock = threading.Lock()
         self._running = False
         self.identity = ""

@@ -53,7 +53,7 @@ def test_path_runs_and_the_log_is_dense(robot: SimRobot) -> None:
     # the seam part (after the approach) is covered at full speed, so the duration is close
     # to the estimate (which ignores acceleration)
     assert 0.9 * report.estimated_duration_s < s.t[-1] < 1.3 * report.estimated_duration_s
-    assert s.tool_on[-1] and not s.tool_on[0] is None
+    assert s.tool_on.all()  # the line path runs with the tool on
     assert np.all(np.diff(s.t) > 0)
 
 
@@ -100,7 +100,9 @@ def test_invalid_path_sends_nothing(robot: SimRobot) -> None:
     poses = tp.poses.copy()
     poses[17, 2] = -0.2
     bad = Toolpath(poses, tp.speeds, tp.accelerations, tp.blend_radii, tp.tool_on, tp.pass_index)
-    with pytest.raises(SafetyError, match=r"path rejected, nothing sent: waypoint 17: TCP z = -0.2 m"):
+    with pytest.raises(
+        SafetyError, match=r"path rejected, nothing sent: waypoint 17: TCP z = -0.2 m"
+    ):
         robot.move_path(bad)
     assert len(robot.trajectory) == 0 and robot.command_log == []
     assert np.allclose(robot.state().q, HOME_Q)
@@ -122,7 +124,7 @@ def test_move_joints_and_move_linear(robot: SimRobot) -> None:
 
 def test_protective_stop_cuts_the_motion_and_locks_until_unlocked(robot: SimRobot) -> None:
     robot.inject_fault("protective_stop", after_s=0.5)
-    with pytest.raises(ProtectiveStopError, match="protective stop at t = 0.500 s"):
+    with pytest.raises(ProtectiveStopError, match=r"protective stop at t = 0\.500 s"):
         robot.move_path(line_path())
     s = robot.trajectory.samples()
     assert s.t[-1] <= 0.5 + 1e-9

@@ -91,7 +91,10 @@ def test_every_ik_solution_reproduces_the_pose(q: list[float]) -> None:
         assert np.max(np.abs(KIN.fk(s)[:3, :3] - T[:3, :3])) < 1e-6
 
 
-@given(st.lists(angles, min_size=6, max_size=6), st.lists(st.floats(-0.05, 0.05), min_size=6, max_size=6))
+@given(
+    st.lists(angles, min_size=6, max_size=6),
+    st.lists(st.floats(-0.05, 0.05), min_size=6, max_size=6),
+)
 def test_nearest_solution_is_nearest_to_the_reference(q: list[float], dq: list[float]) -> None:
     q_arr = np.asarray(q)
     if abs(math.sin(q_arr[4])) < 0.1 or abs(math.sin(q_arr[2])) < 0.1:

@@ -118,7 +118,9 @@ def test_invalid_path_sends_nothing(robot: URRTDERobot, emulator: Any) -> None:
     assert snap["commands"] == [] and snap["scripts"] == [] and snap["motion"] == []
 
 
-def test_protective_stop_mid_path_stops_everything_within_1s(robot: URRTDERobot, emulator: Any) -> None:
+def test_protective_stop_mid_path_stops_everything_within_1s(
+    robot: URRTDERobot, emulator: Any
+) -> None:
     with FakeToolDevice() as device:
         tool = SerialTool(SerialToolConfig(port=device.port))
         tool.connect()

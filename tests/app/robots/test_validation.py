@@ -82,17 +82,59 @@ def _poses_with(k: int, **changes: float) -> np.ndarray:
 @pytest.mark.parametrize(
     ("mutate", "waypoint", "limit", "text"),
     [
-        (lambda tp: _copy(tp, poses=_poses_with(4, x=math.nan)), 4, "finite", "pose must be finite"),
-        (lambda tp: _copy(tp, speeds=np.r_[tp.speeds[:3], -0.1, tp.speeds[4:]]), 3, "finite", "speed"),
-        (lambda tp: _copy(tp, speeds=np.r_[tp.speeds[:3], 0.9, tp.speeds[4:]]), 3, "tcp_speed", "TCP speed 0.9 m/s > 0.5 m/s"),
-        (lambda tp: _copy(tp, accelerations=np.full(10, 9.0)), 0, "tcp_accel", "TCP acceleration 9 m/s^2"),
-        (lambda tp: _copy(tp, poses=_poses_with(6, z=-0.05)), 6, "workspace", "z = -0.05 m outside the workspace box"),
-        (lambda tp: _copy(tp, poses=_poses_with(6, x=0.84, y=0.84, z=1.0)), 6, "ik", "no IK solution"),
-        (lambda tp: _copy(tp, blend_radii=np.r_[0.0, 0.0, 0.05, np.zeros(7)]), 2, "blend", "half the shorter adjacent segment"),
-        (lambda tp: _copy(tp, blend_radii=np.r_[np.zeros(9), 0.001]), 9, "blend", "at the last waypoint"),
+        (
+            lambda tp: _copy(tp, poses=_poses_with(4, x=math.nan)),
+            4,
+            "finite",
+            "pose must be finite",
+        ),
+        (
+            lambda tp: _copy(tp, speeds=np.r_[tp.speeds[:3], -0.1, tp.speeds[4:]]),
+            3,
+            "finite",
+            "speed",
+        ),
+        (
+            lambda tp: _copy(tp, speeds=np.r_[tp.speeds[:3], 0.9, tp.speeds[4:]]),
+            3,
+            "tcp_speed",
+            "TCP speed 0.9 m/s > 0.5 m/s",
+        ),
+        (
+            lambda tp: _copy(tp, accelerations=np.full(10, 9.0)),
+            0,
+            "tcp_accel",
+            "TCP acceleration 9 m/s^2",
+        ),
+        (
+            lambda tp: _copy(tp, poses=_poses_with(6, z=-0.05)),
+            6,
+            "workspace",
+            "z = -0.05 m outside the workspace box",
+        ),
+        (
+            lambda tp: _copy(tp, poses=_poses_with(6, x=0.84, y=0.84, z=1.0)),
+            6,
+            "ik",
+            "no IK solution",
+        ),
+        (
+            lambda tp: _copy(tp, blend_radii=np.r_[0.0, 0.0, 0.05, np.zeros(7)]),
+            2,
+            "blend",
+            "half the shorter adjacent segment",
+        ),
+        (
+            lambda tp: _copy(tp, blend_radii=np.r_[np.zeros(9), 0.001]),
+            9,
+            "blend",
+            "at the last waypoint",
+        ),
     ],
 )
-def test_each_limit_names_the_waypoint_and_the_limit(mutate: Any, waypoint: int, limit: str, text: str) -> None:
+def test_each_limit_names_the_waypoint_and_the_limit(
+    mutate: Any, waypoint: int, limit: str, text: str
+) -> None:
     errors = _errors(mutate(line_path(n=10)))
     assert errors, "expected a rejection"
     hits = [e for e in errors if e[0] == waypoint and e[1] == limit]
@@ -118,7 +160,9 @@ def test_joint_jump_reports_joint_and_size() -> None:
     rep = validate_toolpath(tp, KIN, limits, HOME_Q)
     jumps = [e for e in rep.errors if e.limit == "joint_jump"]
     assert jumps
-    assert re.match(r"^waypoint \d+: joint \d jump \d\.\d+ rad > 0\.05 rad$", jumps[0].message), jumps[0].message
+    assert re.match(r"^waypoint \d+: joint \d jump \d\.\d+ rad > 0\.05 rad$", jumps[0].message), (
+        jumps[0].message
+    )
 
 
 def replace_limits(**kw: Any) -> RobotLimits:
@@ -143,7 +187,9 @@ def test_wrist_singularity_is_rejected() -> None:
     path = Toolpath(KIN.fk_pose(q).reshape(1, 6), [0.05], [0.5], [0.0], [False], [-1])
     rep = validate_toolpath(path, KIN, LIMITS, q)
     assert not rep.ok
-    assert any(e.limit == "wrist_singularity" and "|sin q5|" in e.message for e in rep.errors), rep.errors
+    assert any(e.limit == "wrist_singularity" and "|sin q5|" in e.message for e in rep.errors), (
+        rep.errors
+    )
 
 
 def test_elbow_and_shoulder_singularities_are_rejected() -> None:
@@ -158,7 +204,9 @@ def test_bad_start_and_empty_path() -> None:
     tp = line_path(n=3)
     rep = validate_toolpath(tp, KIN, LIMITS, [0, 0, 4.0, 0, 0, 0])
     assert rep.errors[0].message.startswith("start: joint 3 at 4 rad outside")
-    empty = Toolpath(np.zeros((0, 6)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool), np.zeros(0, int))
+    empty = Toolpath(
+        np.zeros((0, 6)), np.zeros(0), np.zeros(0), np.zeros(0), np.zeros(0, bool), np.zeros(0, int)
+    )
     assert validate_toolpath(empty, KIN, LIMITS, HOME_Q).errors[0].limit == "path"
 
 
@@ -166,13 +214,28 @@ def test_joint_move_validation() -> None:
     assert validate_joint_move(HOME_Q + 0.1, KIN, LIMITS, HOME_Q, 1.0, 1.0).ok
     rep = validate_joint_move(HOME_Q + np.r_[0, 0, 2.0, 0, 0, 0], KIN, LIMITS, HOME_Q, 1.0, 1.0)
     assert rep.errors[0].message.startswith("waypoint 0: joint 3 at")
-    assert validate_joint_move(HOME_Q, KIN, LIMITS, HOME_Q, 4.0, 1.0).errors[0].limit == "joint_speed"
+    assert (
+        validate_joint_move(HOME_Q, KIN, LIMITS, HOME_Q, 4.0, 1.0).errors[0].limit == "joint_speed"
+    )
     down = HOME_Q + np.r_[0, 0.9, 0, 0, 0, 0]  # shoulder down: the TCP goes under the table
     assert validate_joint_move(down, KIN, LIMITS, HOME_Q, 1.0, 1.0).errors[0].limit == "workspace"
 
 
 # --------------------------------------------------------------------------- random paths
-DEFECTS = ("none", "nan", "inf", "speed", "fast", "accel", "box", "unreachable", "inside", "blend", "last_blend", "flip")
+DEFECTS = (
+    "none",
+    "nan",
+    "inf",
+    "speed",
+    "fast",
+    "accel",
+    "box",
+    "unreachable",
+    "inside",
+    "blend",
+    "last_blend",
+    "flip",
+)
 EXPECTED = {
     "nan": "finite",
     "inf": "finite",
@@ -209,7 +272,9 @@ def random_path(rng: np.random.Generator) -> tuple[Toolpath, str, int]:
     speeds = rng.uniform(0.02, 0.2, n)
     accel = rng.uniform(0.3, 1.5, n)
     defect = DEFECTS[int(rng.integers(len(DEFECTS)))]
-    k = int(rng.integers(1 if defect == "blend" else 0, n - 1 if defect == "blend" and n > 2 else n))
+    k = int(
+        rng.integers(1 if defect == "blend" else 0, n - 1 if defect == "blend" and n > 2 else n)
+    )
     if defect == "blend" and n <= 2:
         defect = "last_blend"
     if defect == "nan":
@@ -330,6 +395,8 @@ def test_report_serialises() -> None:
     assert d["ok"] is True and d["waypoints"] == 4 and len(d["joint_solutions"]) == 4
     bad = validate_toolpath(_copy(line_path(n=4), speeds=np.full(4, -1.0)), KIN, LIMITS, HOME_Q)
     assert bad.to_dict()["errors"][0]["waypoint"] == 0
-    with pytest.raises(SafetyError, match=r"waypoint 0: speed must be finite and > 0 m/s, got -1.0 \(and 3 more\)"):
+    with pytest.raises(
+        SafetyError, match=r"waypoint 0: speed must be finite and > 0 m/s, got -1.0 \(and 3 more\)"
+    ):
         bad.raise_if_failed()
     _ = replace  # dataclasses.replace kept for readers extending the limits
