@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -57,6 +58,18 @@ class Chessboard:
             )
 
     @property
+    def label(self) -> str:
+        return f"{self.cols}x{self.rows} chessboard"
+
+    def describe(self) -> dict[str, object]:
+        return {"type": "chessboard", "cols": self.cols, "rows": self.rows, "square_m": self.square}
+
+    def detect_points(self, image: Image) -> tuple[Array, Array] | None:
+        """(object points (N, 3), pixels (N, 2)) of the inner corners, or None."""
+        corners = detect_chessboard(image, self)
+        return None if corners is None else (self.object_points(), corners)
+
+    @property
     def pattern_size(self) -> tuple[int, int]:
         return (self.cols, self.rows)
 
@@ -70,6 +83,86 @@ class Chessboard:
         pts = np.zeros((self.count, 3))
         pts[:, :2] = grid * self.square
         return pts
+
+
+@dataclass(frozen=True)
+class CharucoBoard:
+    """A ChArUco board: ``squares_x`` x ``squares_y`` squares (not inner corners), ArUco
+    markers of ``marker`` metres from ``dictionary`` in the white squares (OpenCV >= 4.6
+    layout). Its corners are identified by the markers, so partial views still count: the
+    board need not be fully in the image, which is what fills the image corners with data.
+    """
+
+    squares_x: int
+    squares_y: int
+    square: float
+    marker: float
+    dictionary: str = "DICT_4X4_50"
+    min_corners: int = 6
+
+    def __post_init__(self) -> None:
+        if self.squares_x < 3 or self.squares_y < 3:
+            raise InputError(
+                f"--charuco: expected at least 3x3 squares, got {self.squares_x}x{self.squares_y}"
+            )
+        if not (np.isfinite(self.square) and self.square > 0):
+            raise InputError(f"--square: expected a size in metres > 0, got {self.square}")
+        if not (np.isfinite(self.marker) and 0 < self.marker < self.square):
+            raise InputError(
+                f"--marker: expected a marker size in metres below the square ({self.square}), "
+                f"got {self.marker}"
+            )
+        if not self.dictionary.startswith("DICT_") or not hasattr(cv2.aruco, self.dictionary):
+            raise InputError(
+                f"--dictionary: expected an ArUco dictionary such as DICT_4X4_50, got {self.dictionary!r}"
+            )
+
+    @property
+    def label(self) -> str:
+        return f"{self.squares_x}x{self.squares_y} ChArUco"
+
+    def describe(self) -> dict[str, object]:
+        return {
+            "type": "charuco",
+            "squares_x": self.squares_x,
+            "squares_y": self.squares_y,
+            "square_m": self.square,
+            "marker_m": self.marker,
+            "dictionary": self.dictionary,
+        }
+
+    def cv_board(self) -> Any:
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, self.dictionary))
+        return cv2.aruco.CharucoBoard(
+            (self.squares_x, self.squares_y), self.square, self.marker, dictionary
+        )
+
+    def object_points(self) -> Array:
+        """All inner corners in the board frame, indexed by ChArUco corner id."""
+        return np.asarray(self.cv_board().getChessboardCorners(), dtype=np.float64).reshape(-1, 3)
+
+    def detect_points(self, image: Image) -> tuple[Array, Array] | None:
+        """(object points, pixels) of the ChArUco corners found, or None below ``min_corners``."""
+        board = self.cv_board()
+        corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(to_gray(image))
+        if ids is None or corners is None or len(ids) < self.min_corners:
+            return None
+        obj = self.object_points()[np.asarray(ids).ravel()]
+        # Corners all on one line carry no information about the focal length.
+        if np.linalg.matrix_rank(obj[:, :2] - obj[0, :2], tol=1e-9) < 2:
+            return None
+        return obj, np.asarray(corners, dtype=np.float64).reshape(-1, 2)
+
+
+Board = Chessboard | CharucoBoard
+
+
+def parse_charuco(text: str, square: float, marker: float, dictionary: str) -> CharucoBoard:
+    """``"7x5"`` squares, square and marker sizes (m), dictionary name to a ChArUco board."""
+    m = re.fullmatch(r"\s*(\d+)\s*[xX]\s*(\d+)\s*", text)
+    if not m:
+        raise InputError(f"--charuco: expected SQUARESxSQUARES such as 7x5, got {text!r}")
+    return CharucoBoard(int(m.group(1)), int(m.group(2)), float(square), float(marker), dictionary)
 
 
 def parse_board(text: str, square: float) -> Chessboard:
@@ -208,3 +301,34 @@ def solve_board_pose(camera: CameraModel, corners: Array, board: Chessboard) -> 
     T[:3, :3] = R
     T[:3, 3] = np.asarray(tvec, dtype=np.float64).ravel()
     return T, rms
+
+
+def render_charuco(
+    board: CharucoBoard,
+    camera_matrix: Array,
+    camera_from_board: Array,
+    size: tuple[int, int],
+    pixels_per_metre: float = 4000.0,
+) -> Image:
+    """A ChArUco view through a distortion-free pinhole camera, as 8-bit gray.
+
+    OpenCV draws the printed board; a planar board seen by a pinhole camera is a homography
+    of it, ``K [r1 r2 t]`` after mapping sheet pixels to board metres (pixel centres at +0.5).
+    Outside the sheet is white paper.
+    """
+    s = float(pixels_per_metre)
+    sheet = board.cv_board().generateImage(
+        (round(board.squares_x * board.square * s), round(board.squares_y * board.square * s)),
+        marginSize=0,
+    )
+    A = np.array([[1 / s, 0, 0.5 / s], [0, 1 / s, 0.5 / s], [0, 0, 1.0]])
+    T = np.asarray(camera_from_board, dtype=np.float64)
+    H = (
+        np.asarray(camera_matrix, dtype=np.float64)
+        @ np.column_stack([T[:3, 0], T[:3, 1], T[:3, 3]])
+        @ A
+    )
+    out: Image = np.asarray(
+        cv2.warpPerspective(sheet, H, size, flags=cv2.INTER_LINEAR, borderValue=255), dtype=np.uint8
+    )
+    return out

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.errors import InputError
-from calibration.boards import Chessboard, detect_chessboard
+from calibration.boards import Board
 from calibration.camera import CameraModel
 from calibration.se3 import make_transform, rotvec_to_matrix
 
@@ -71,6 +71,7 @@ class View:
 
     name: str
     corners: Array  # (N, 2) pixels
+    object_points: Array  # (N, 3) the same corners in the board frame
     camera_from_board: Array  # (4, 4)
     rms_px: float
 
@@ -82,7 +83,7 @@ class IntrinsicsResult:
     views: list[View]
     rejected: list[str]  # names of views where the board was not found
     flags: int
-    board: Chessboard
+    board: Board
     image_size: tuple[int, int] = field(default=(0, 0))  # (width, height)
 
     def summary(self) -> dict[str, object]:
@@ -99,22 +100,22 @@ class IntrinsicsResult:
             "dist": self.camera.distortion.tolist(),
             "image_size": list(self.image_size),
             "flags": flag_names(self.flags),
-            "board": {
-                "cols": self.board.cols,
-                "rows": self.board.rows,
-                "square_m": self.board.square,
-            },
+            "board": self.board.describe(),
         }
 
 
+Detection = tuple[str, Array, Array]  # (view name, object points (N, 3), pixels (N, 2))
+
+
 def detect_views(
-    images: Sequence[tuple[str, Image]], board: Chessboard
-) -> tuple[list[tuple[str, Array]], list[str], tuple[int, int]]:
-    """Detect the board in each image: (accepted (name, corners)), rejected names, (w, h).
+    images: Sequence[tuple[str, Image]], board: Board
+) -> tuple[list[Detection], list[str], tuple[int, int]]:
+    """Detect the board in each image: accepted (name, object points, pixels), rejected
+    names, and the image size (w, h).
 
     All images must have the same size: one camera file describes one sensor mode.
     """
-    found: list[tuple[str, Array]] = []
+    found: list[Detection] = []
     rejected: list[str] = []
     size: tuple[int, int] | None = None
     for name, image in images:
@@ -126,11 +127,11 @@ def detect_views(
                 f"{name}: expected the image size of the first image {size[0]}x{size[1]}, "
                 f"got {w}x{h}"
             )
-        corners = detect_chessboard(image, board)
-        if corners is None:
+        detected = board.detect_points(image)
+        if detected is None:
             rejected.append(name)
         else:
-            found.append((name, corners))
+            found.append((name, detected[0], detected[1]))
     if size is None:
         raise InputError("images: expected at least one image, got none")
     return found, rejected, size
@@ -138,7 +139,7 @@ def detect_views(
 
 def calibrate_intrinsics(
     images: Sequence[tuple[str, Image]],
-    board: Chessboard,
+    board: Board,
     flags: int = 0,
     aspect_ratio: float = 1.0,
     camera_name: str = "camera",
@@ -152,8 +153,8 @@ def calibrate_intrinsics(
 
 
 def calibrate_from_corners(
-    found: Sequence[tuple[str, Array]],
-    board: Chessboard,
+    found: Sequence[Detection],
+    board: Board,
     size: tuple[int, int],
     flags: int = 0,
     aspect_ratio: float = 1.0,
@@ -161,18 +162,17 @@ def calibrate_from_corners(
     rejected: Sequence[str] = (),
     min_views: int = MIN_VIEWS,
 ) -> IntrinsicsResult:
-    """``calibrateCamera`` on already-detected corners (N views of (cols*rows, 2) pixels)."""
+    """``calibrateCamera`` on already-detected views (name, object points, pixels)."""
     if len(found) < min_views:
         detail = f"; board not found in: {', '.join(rejected)}" if rejected else ""
         raise InputError(
-            f"images: expected at least {min_views} views with the {board.cols}x{board.rows} "
-            f"board found, got {len(found)}{detail}"
+            f"images: expected at least {min_views} views with the {board.label} board found, "
+            f"got {len(found)}{detail}"
         )
     if not (np.isfinite(aspect_ratio) and aspect_ratio > 0):
         raise InputError(f"--aspect-ratio: expected fx/fy > 0, got {aspect_ratio}")
-    obj = board.object_points().astype(np.float32)
-    object_points = [obj] * len(found)
-    image_points = [c.astype(np.float32).reshape(-1, 1, 2) for _, c in found]
+    object_points = [o.astype(np.float32).reshape(-1, 1, 3) for _, o, _ in found]
+    image_points = [c.astype(np.float32).reshape(-1, 1, 2) for _, _, c in found]
     # With FIX_ASPECT_RATIO OpenCV keeps the initial fx/fy ratio, so K0 carries it.
     K0 = np.eye(3)
     K0[0, 0] = aspect_ratio
@@ -189,13 +189,14 @@ def calibrate_from_corners(
     if not (np.all(np.isfinite(K)) and np.all(np.isfinite(dist))):
         raise InputError("images: calibration diverged (non-finite result); add varied views")
     views: list[View] = []
-    for (name, corners), rvec, tvec in zip(found, rvecs, tvecs, strict=True):
+    for (name, obj, corners), rvec, tvec in zip(found, rvecs, tvecs, strict=True):
         projected, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
         err = projected.reshape(-1, 2).astype(np.float64) - corners
         views.append(
             View(
                 name=name,
                 corners=corners,
+                object_points=obj,
                 camera_from_board=make_transform(
                     rotvec_to_matrix(np.asarray(rvec).ravel()), np.asarray(tvec).ravel()
                 ),
@@ -217,7 +218,7 @@ def calibrate_from_corners(
 
 
 def coverage_image(result: IntrinsicsResult) -> Image:
-    """A BGR picture of the image frame with every view's detected corners and board outline.
+    """A BGR picture of the image frame with every view's detected corners and their hull.
 
     Each view gets its own colour; empty regions show where the calibration has no data.
     """
@@ -228,7 +229,6 @@ def coverage_image(result: IntrinsicsResult) -> Image:
         cv2.line(canvas, (k * w // 4, 0), (k * w // 4, h - 1), (225, 225, 225), 1)
         cv2.line(canvas, (0, k * h // 4), (w - 1, k * h // 4), (225, 225, 225), 1)
     n = max(1, len(result.views))
-    cols, rows = result.board.cols, result.board.rows
     for i, view in enumerate(result.views):
         hue = int(180 * i / n)
         colour = cv2.cvtColor(np.array([[[hue, 220, 200]]], dtype=np.uint8), cv2.COLOR_HSV2BGR)[
@@ -236,8 +236,8 @@ def coverage_image(result: IntrinsicsResult) -> Image:
         ]
         bgr = (int(colour[0]), int(colour[1]), int(colour[2]))
         c = view.corners
-        outline = np.array([c[0], c[cols - 1], c[cols * rows - 1], c[cols * (rows - 1)]])
-        cv2.polylines(canvas, [np.rint(outline).astype(np.int32)], True, bgr, 1, cv2.LINE_AA)
+        hull = cv2.convexHull(np.rint(c).astype(np.int32).reshape(-1, 1, 2))
+        cv2.polylines(canvas, [hull], True, bgr, 1, cv2.LINE_AA)
         for u, v in c:
             cv2.circle(canvas, (round(u), round(v)), 2, bgr, -1, cv2.LINE_AA)
     text = f"{len(result.views)} views, rms {result.rms_px:.3f} px, rejected {len(result.rejected)}"

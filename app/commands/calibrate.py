@@ -46,9 +46,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.formatter_class = argparse.RawDescriptionHelpFormatter
     sub = parser.add_subparsers(dest="calib", required=True, parser_class=type(parser))
 
-    p = sub.add_parser("intrinsics", help="chessboard images -> camera file (calibrateCamera)")
+    p = sub.add_parser(
+        "intrinsics", help="chessboard or ChArUco images -> camera file (calibrateCamera)"
+    )
     p.add_argument("images", nargs="+", type=Path, metavar="IMAGE")
-    _board_args(p, required=True)
+    kind = p.add_mutually_exclusive_group(required=True)
+    kind.add_argument("--board", help="chessboard inner corners COLSxROWS, e.g. 9x6")
+    kind.add_argument("--charuco", help="ChArUco board squares SQUARESxSQUARES, e.g. 7x5")
+    p.add_argument("--square", type=float, required=True, help="square size in metres")
+    p.add_argument("--marker", type=float, default=None, help="ChArUco marker size in metres")
+    p.add_argument("--dictionary", default="DICT_4X4_50", help="ChArUco ArUco dictionary")
     p.add_argument("--out", type=Path, required=True, help="camera file to write (YAML)")
     p.add_argument(
         "--flags",
@@ -154,7 +161,15 @@ def _intrinsics(args: argparse.Namespace) -> dict[str, Any]:
         parse_flags,
     )
 
-    board = _board(args)
+    if args.charuco is not None:
+        from app.errors import InputError
+        from calibration.boards import parse_charuco
+
+        if args.marker is None:
+            raise InputError("--marker: expected the ChArUco marker size in metres with --charuco")
+        board: Any = parse_charuco(args.charuco, args.square, args.marker, args.dictionary)
+    else:
+        board = _board(args)
     flags = parse_flags(args.flags)
     images = [(str(path), read_image(path, grayscale=True)) for path in args.images]
     result = calibrate_intrinsics(

@@ -305,3 +305,29 @@ def test_fixed_with_board_views(tmp_path: Path, capsys: pytest.CaptureFixture[st
     assert written is not None
     deg, m = transform_error(written, base_from_camera)
     assert deg < 0.05 and m < 1e-3
+
+
+def test_intrinsics_with_a_charuco_board(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from calibration.boards import CharucoBoard, render_charuco
+
+    board = CharucoBoard(7, 5, 0.03, 0.022)
+    K = np.array([[700.0, 0, 325.0], [0, 700.0, 236.0], [0, 0, 1]])
+    centre = np.array([0.105, 0.075, 0.0])
+    paths = []
+    for i, (dx, dy) in enumerate([(0, 0), (0.12, 0), (-0.1, 0.08), (0, -0.12), (0.09, 0.09)]):
+        eye = centre + np.array([dx, dy, -0.32])
+        camera_from_board = invert(look_at(eye, centre, up=[0.3 * i, -1.0, 0.0]))
+        path = tmp_path / f"charuco{i}.png"
+        cv2.imwrite(str(path), render_charuco(board, K, camera_from_board, (640, 480)))
+        paths.append(str(path))
+    out = tmp_path / "c.yaml"
+    argv = ["calibrate", "intrinsics", *paths, "--charuco", "7x5", "--square", "0.03"]
+    code, _, err = _run(capsys, [*argv, "--out", str(out)])
+    assert code == 2 and "--marker" in err and not out.exists()
+    argv += ["--marker", "0.022", "--flags", "ZERO_TANGENT_DIST", "FIX_K3", "--out", str(out)]
+    code, result, err = _run(capsys, argv)
+    assert code == 0, err
+    assert result["fx"] == pytest.approx(700.0, rel=5e-3)
+    assert load_camera(out).fx == pytest.approx(result["fx"])

@@ -10,7 +10,15 @@ import pytest
 import yaml
 
 from app.errors import InputError
-from calibration.boards import Chessboard, detect_chessboard, parse_board, project_board
+from calibration.boards import (
+    CharucoBoard,
+    Chessboard,
+    detect_chessboard,
+    parse_board,
+    parse_charuco,
+    project_board,
+    render_charuco,
+)
 from calibration.capture import SimCalibrationStation, default_station, render_board_views
 from calibration.intrinsics import (
     calibrate_intrinsics,
@@ -139,3 +147,41 @@ def test_bad_board_text_raises(text: str) -> None:
 def test_bad_square_raises() -> None:
     with pytest.raises(InputError, match="square"):
         parse_board("9x6", 0.0)
+
+
+def _charuco_views(board: CharucoBoard, K: np.ndarray) -> list[tuple[str, np.ndarray]]:
+    """Views from varied poses; the last sees the board only partly, which ChArUco still uses."""
+    from calibration.se3 import invert, look_at
+
+    centre = np.array([board.squares_x * board.square / 2, board.squares_y * board.square / 2, 0])
+    eyes = [(0.0, 0.0), (0.12, 0.0), (-0.1, 0.08), (0.0, -0.12), (0.09, 0.09), (0.05, -0.06)]
+    views = []
+    for i, (dx, dy) in enumerate(eyes):
+        eye = centre + np.array([dx, dy, -0.32])
+        aim = centre + (np.array([0.07, 0.0, 0.0]) if i == len(eyes) - 1 else 0.0)
+        camera_from_board = invert(look_at(eye, aim, up=[0.3 * i, -1.0, 0.0]))
+        views.append((f"charuco{i}", render_charuco(board, K, camera_from_board, (640, 480))))
+    return views
+
+
+def test_charuco_round_trip_with_partial_views() -> None:
+    board = CharucoBoard(7, 5, 0.03, 0.022)
+    K = np.array([[700.0, 0, 325.0], [0, 700.0, 236.0], [0, 0, 1]])
+    views = _charuco_views(board, K)
+    result = calibrate_intrinsics(views, board, flags=parse_flags(["ZERO_TANGENT_DIST", "FIX_K3"]))
+    assert result.camera.fx == pytest.approx(700.0, rel=5e-3)
+    assert result.camera.fy == pytest.approx(700.0, rel=5e-3)
+    assert result.camera.cx == pytest.approx(325.0, abs=3.0)
+    assert result.camera.cy == pytest.approx(236.0, abs=3.0)
+    assert len(result.views) == 6 and result.rms_px < 0.5
+    assert len(result.views[-1].corners) < len(board.object_points())  # a partial view counted
+    assert result.summary()["board"]["type"] == "charuco"
+
+
+def test_charuco_arguments_are_checked() -> None:
+    with pytest.raises(InputError, match="--marker"):
+        CharucoBoard(7, 5, 0.03, 0.04)
+    with pytest.raises(InputError, match="--dictionary"):
+        CharucoBoard(7, 5, 0.03, 0.02, "DICT_NOPE")
+    with pytest.raises(InputError, match="--charuco"):
+        parse_charuco("7by5", 0.03, 0.02, "DICT_4X4_50")
