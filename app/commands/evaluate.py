@@ -1,4 +1,12 @@
-"""seampath evaluate — being built (see the issue for this room)."""
+"""seampath evaluate — COCO mask AP of a seam model on a labelled data set.
+
+  seampath evaluate --data DIR [--weights W] [--out FILE] [--device cpu]
+
+Prints JSON: images, segm {AP, AP50, AP75, at_iou {"0.50" … "0.90"}}, mean_iou (matched
+seams), false_positive_images (negatives with a detection at the operating threshold),
+ms_per_image. Writes the same to --out (default RUN metrics beside it) and overlays of the worst
+images to <out dir>/overlays.
+"""
 
 from __future__ import annotations
 
@@ -6,10 +14,34 @@ import argparse
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("rest", nargs=argparse.REMAINDER)
+    parser.add_argument("--data", required=True, help="data set directory (COCO, VIA, LabelMe)")
+    parser.add_argument("--weights", help="model file (default models/weights/seam.pt)")
+    parser.add_argument("--out", help="metrics JSON file to write (overlays beside it)")
+    parser.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--worst", type=int, default=8, help="overlays of this many worst images")
+    parser.add_argument("--no-refine", action="store_true", help="detector masks only")
 
 
 def run(args: argparse.Namespace) -> int:
-    from app.errors import InputError
+    from pathlib import Path
 
-    raise InputError("'evaluate' is not available in this build yet")
+    import torch
+
+    import models.seam  # noqa: F401  (sets OMP_WAIT_POLICY before torch starts; see there)
+    from app.io_utils import to_json, write_json
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import evaluate_segmenter
+    from models.seam.infer import SeamSegmenter
+
+    torch.set_num_threads(max(1, args.threads))
+    dataset = load_dataset(args.data)
+    seg = SeamSegmenter.load(args.weights, device=args.device)
+    out_dir = Path(args.out).parent if args.out else None
+    metrics = evaluate_segmenter(
+        seg, dataset, out_dir=out_dir, worst=args.worst, refine=False if args.no_refine else None
+    )
+    if args.out:
+        write_json(args.out, metrics)
+    print(to_json(metrics))
+    return 0

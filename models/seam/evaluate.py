@@ -1,0 +1,186 @@
+"""COCO mask AP (pycocotools) of a seam segmenter, mean IoU of matched seams, false positives.
+
+AP is pycocotools' own: 101-point interpolated precision, maxDets 100, area "all". ``at_iou``
+gives the single-threshold AP at 0.50, 0.60, 0.75, 0.80 and 0.90 (the table of the original
+work); each is the precision slice of that IoU threshold, which is what COCOeval computes when
+``params.iouThrs`` holds that threshold alone (a test checks the two agree).
+
+AP ranks every detection down to the model's ``min_score``; ``false_positive_images`` and
+``mean_iou`` use only detections at or above the operating ``score_threshold`` — the ones the
+cleaning cycle would act on.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import time
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+
+from app.io_utils import read_image, write_image, write_json
+from models.seam.data import SeamDataset, encode_mask
+
+AT_IOU = ("0.50", "0.60", "0.75", "0.80", "0.90")
+
+
+def _coco(gt: dict[str, Any]) -> Any:
+    from pycocotools.coco import COCO
+
+    coco = COCO()
+    coco.dataset = gt
+    with contextlib.redirect_stdout(io.StringIO()):
+        coco.createIndex()
+    return coco
+
+
+def coco_eval(
+    gt: dict[str, Any],
+    results: list[dict[str, Any]],
+    iou_type: str = "segm",
+    iou_thrs: list[float] | None = None,
+) -> Any:
+    """Run COCOeval (evaluate/accumulate/summarize, output silenced); None if no results."""
+    from pycocotools.cocoeval import COCOeval
+
+    if not results:
+        return None
+    gt_coco = _coco(gt)
+    with contextlib.redirect_stdout(io.StringIO()):
+        # loadRes adds keys to the dicts it is given (bbox as an array): give it copies
+        dt_coco = gt_coco.loadRes([dict(r) for r in results])
+        ev = COCOeval(gt_coco, dt_coco, iou_type)
+        if iou_thrs is not None:
+            ev.params.iouThrs = np.asarray(iou_thrs, dtype=np.float64)
+        ev.evaluate()
+        ev.accumulate()
+        ev.summarize()
+    return ev
+
+
+def _ap_at(ev: Any, thr: float) -> float:
+    """AP at one IoU threshold from an accumulated COCOeval (area all, maxDets 100)."""
+    t = int(np.argmin(np.abs(ev.params.iouThrs - thr)))
+    if abs(ev.params.iouThrs[t] - thr) > 1e-6:
+        raise ValueError(f"IoU threshold {thr} not among {ev.params.iouThrs}")
+    m = list(ev.params.maxDets).index(100)
+    p = ev.eval["precision"][t, :, :, 0, m]
+    valid = p[p > -1]
+    return float(valid.mean()) if valid.size else -1.0
+
+
+def segm_summary(gt: dict[str, Any], results: list[dict[str, Any]]) -> dict[str, Any]:
+    """{"AP", "AP50", "AP75", "at_iou": {...}} for seam masks (0 everywhere with no results)."""
+    ev = coco_eval(gt, results, "segm")
+    if ev is None:
+        return {"AP": 0.0, "AP50": 0.0, "AP75": 0.0, "at_iou": dict.fromkeys(AT_IOU, 0.0)}
+    return {
+        "AP": float(ev.stats[0]),
+        "AP50": float(ev.stats[1]),
+        "AP75": float(ev.stats[2]),
+        "at_iou": {k: _ap_at(ev, float(k)) for k in AT_IOU},
+    }
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    union = np.logical_or(a, b).sum()
+    return float(np.logical_and(a, b).sum() / union) if union else 0.0
+
+
+def _overlay(image: np.ndarray, gt: np.ndarray, pred: list[np.ndarray]) -> np.ndarray:
+    out = image.copy()
+    for masks, colour in (([gt] if gt.any() else [], (0, 200, 0)), (pred, (0, 0, 255))):
+        for m in masks:
+            contours, _ = cv2.findContours(
+                m.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
+            )
+            cv2.drawContours(out, contours, -1, colour, 1)
+    return out
+
+
+def evaluate_segmenter(
+    segmenter: Any,
+    dataset: SeamDataset,
+    *,
+    out_dir: str | Path | None = None,
+    worst: int = 8,
+    refine: bool | None = None,
+    passes: int | None = None,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Predict every image of ``dataset`` and score it; overlays of the worst images in
+    ``out_dir/overlays`` (green truth, red prediction) when ``out_dir`` is given."""
+    thr = segmenter.score_threshold
+    results: list[dict[str, Any]] = []
+    per_image: list[tuple[float, int]] = []
+    ious: list[float] = []
+    missed = fp_images = negatives = 0
+    times: list[float] = []
+    samples = dataset.samples
+    if progress:
+        from tqdm import tqdm
+
+        samples = tqdm(samples, desc="evaluate", unit="img", leave=False)
+    if dataset.samples:  # the first call pays one-off kernel set-up; keep it out of ms_per_image
+        segmenter.predict(read_image(dataset.samples[0].path), refine=refine, passes=passes)
+    for idx, s in enumerate(samples):
+        image = read_image(s.path)
+        t0 = time.perf_counter()
+        dets = segmenter.predict(image, refine=refine, passes=passes)
+        times.append(time.perf_counter() - t0)
+        for d in dets:
+            x1, y1, x2, y2 = d.box
+            results.append(
+                {
+                    "image_id": s.image_id,
+                    "category_id": 1,
+                    "segmentation": encode_mask(d.mask),
+                    "score": float(d.score),
+                    "bbox": [x1, y1, x2 - x1, y2 - y1],
+                }
+            )
+        confident = [d.mask for d in dets if d.score >= thr]
+        gts = s.masks()
+        badness = 0.0
+        if len(gts) == 0:
+            negatives += 1
+            if confident:
+                fp_images += 1
+                badness = 1.0
+        for g in gts:
+            best = max((_iou(g.astype(bool), m) for m in confident), default=0.0)
+            if best >= 0.5:
+                ious.append(best)
+            else:
+                missed += 1
+            badness = max(badness, 1.0 - best)
+        per_image.append((badness, idx))
+    gt = dataset.coco_ground_truth()
+    metrics: dict[str, Any] = {
+        "images": len(dataset),
+        "segm": segm_summary(gt, results),
+        "mean_iou": float(np.mean(ious)) if ious else 0.0,
+        "matched_seams": len(ious),
+        "missed_seams": missed,
+        "negatives": negatives,
+        "false_positive_images": fp_images,
+        "score_threshold": thr,
+        "ms_per_image": float(1000 * np.mean(times)) if times else 0.0,
+    }
+    if out_dir is not None:
+        out = Path(out_dir)
+        per_image.sort(reverse=True)
+        for badness, idx in per_image[:worst]:
+            s = dataset.samples[idx]
+            image = read_image(s.path)
+            dets = segmenter.predict(image, refine=refine, passes=passes)
+            gts = s.masks()
+            union = gts.max(0).astype(bool) if len(gts) else np.zeros(image.shape[:2], bool)
+            pred = [d.mask for d in dets if d.score >= thr]
+            name = f"{Path(s.file_name).stem}_bad{badness:.2f}.png"
+            write_image(out / "overlays" / name, _overlay(image, union, pred))
+        write_json(out / "metrics.json", metrics)
+    return metrics

@@ -1,0 +1,172 @@
+"""Seam inference for the cleaning cycle: detector (rough) → refiner (full-resolution) masks.
+
+    seg = SeamSegmenter.load()                 # models/weights/seam.pt
+    for det in seg.predict(image_bgr):         # uint8[H, W, 3] BGR, as cv2 reads it
+        det.mask, det.score, det.box           # bool[H, W], float, (x1, y1, x2, y2) px
+
+``predict`` returns every detection down to ``min_score`` (for COCO AP); the cycle should act
+only on those with ``score >= seg.score_threshold`` (the operating point in the manifest).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from torch import nn
+
+from models.seam.build import build_segmenter
+from models.seam.checkpoint import load_checkpoint, load_state_checked
+from models.seam.refine import RefinerConfig, RefinerNet, refine_mask
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "seam.pt"
+
+# Inference settings stored in the checkpoint's config["inference"]; these are the defaults.
+INFERENCE_DEFAULTS: dict[str, Any] = {
+    "detector_max_side": 256,
+    "min_score": 0.05,
+    "score_threshold": 0.5,
+    "max_refine": 3,
+    "refine": True,
+    "refine_passes": 2,
+    "nms_iou": 0.5,
+}
+
+
+@dataclass
+class Detection:
+    mask: np.ndarray  # bool[H, W]
+    score: float
+    box: tuple[float, float, float, float]  # x1, y1, x2, y2 (pixel edges)
+
+
+def resolve_device(device: str | torch.device) -> torch.device:
+    if str(device) == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(device)
+
+
+def mask_box(mask: np.ndarray) -> tuple[float, float, float, float]:
+    ys, xs = np.nonzero(mask)
+    if len(xs) == 0:
+        return (0.0, 0.0, 0.0, 0.0)
+    return (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+
+
+def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
+    inter = np.logical_and(a, b).sum()
+    union = np.logical_or(a, b).sum()
+    return float(inter / union) if union else 0.0
+
+
+def _mask_nms(masks: list[np.ndarray], iou: float) -> list[int]:
+    """Indices kept by greedy suppression in the given (score) order."""
+    keep: list[int] = []
+    for i, m in enumerate(masks):
+        if all(mask_iou(m, masks[j]) <= iou for j in keep):
+            keep.append(i)
+    return keep
+
+
+def detector_input(image_bgr: np.ndarray, max_side: int) -> tuple[np.ndarray, float]:
+    """RGB uint8 image scaled so its longer side is ``max_side`` (area-averaged) and the scale."""
+    h, w = image_bgr.shape[:2]
+    s = max_side / float(max(h, w))
+    small = cv2.resize(image_bgr, (round(w * s), round(h * s)), interpolation=cv2.INTER_AREA)
+    return cv2.cvtColor(small, cv2.COLOR_BGR2RGB), s
+
+
+class SeamSegmenter:
+    def __init__(
+        self,
+        detector: nn.Module,
+        refiner: RefinerNet | None,
+        refiner_cfg: RefinerConfig,
+        inference: dict[str, Any] | None = None,
+        device: str | torch.device = "cpu",
+    ) -> None:
+        self.device = resolve_device(device)
+        self.detector = detector.to(self.device).eval()
+        self.refiner = refiner.to(self.device).eval() if refiner is not None else None
+        self.refiner_cfg = refiner_cfg
+        self.inference = {**INFERENCE_DEFAULTS, **(inference or {})}
+
+    @property
+    def score_threshold(self) -> float:
+        return float(self.inference["score_threshold"])
+
+    @classmethod
+    def from_checkpoint(
+        cls, ckpt: dict[str, Any], path: str | os.PathLike[str], device: str | torch.device = "cpu"
+    ) -> SeamSegmenter:
+        cfg = ckpt.get("config") or {}
+        arch = ckpt.get("architecture") or "mobilenet_v3_fpn_cpu"
+        detector = build_segmenter(architecture=arch, **cfg.get("detector", {}))
+        load_state_checked(detector, ckpt["model"], path, "model")
+        rcfg = RefinerConfig(**cfg.get("refiner", {}))
+        refiner = None
+        if ckpt.get("refiner"):
+            refiner = RefinerNet(rcfg.base_channels)
+            load_state_checked(refiner, ckpt["refiner"], path, "refiner")
+        return cls(detector, refiner, rcfg, cfg.get("inference"), device)
+
+    @classmethod
+    def load(
+        cls, path: str | os.PathLike[str] | None = None, device: str | torch.device = "cpu"
+    ) -> SeamSegmenter:
+        """Load shipped weights (default ``models/weights/seam.pt``) or a training checkpoint."""
+        p = Path(path) if path is not None else DEFAULT_WEIGHTS
+        return cls.from_checkpoint(load_checkpoint(p), p, device)
+
+    @torch.no_grad()
+    def rough(self, image_bgr: np.ndarray) -> list[tuple[np.ndarray, float]]:
+        """Detector masks at full resolution (probability > 0.5), after mask NMS, best first."""
+        inf = self.inference
+        h, w = image_bgr.shape[:2]
+        small, _ = detector_input(image_bgr, int(inf["detector_max_side"]))
+        x = torch.from_numpy(small).to(self.device).permute(2, 0, 1).float() / 255.0
+        out = self.detector([x])[0]
+        scores = out["scores"].cpu().numpy()
+        keep = scores >= float(inf["min_score"])
+        probs = out["masks"][keep, 0].cpu().numpy()
+        scores = scores[keep]
+        small_masks = [p > 0.5 for p in probs]
+        kept = _mask_nms(small_masks, float(inf["nms_iou"]))[: int(inf["max_refine"])]
+        result = []
+        for i in kept:
+            full = cv2.resize(probs[i], (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
+            if full.any():
+                result.append((full, float(scores[i])))
+        return result
+
+    @torch.no_grad()
+    def predict(
+        self, image_bgr: np.ndarray, *, refine: bool | None = None, passes: int | None = None
+    ) -> list[Detection]:
+        """Seams in one BGR image, best first. ``refine``/``passes`` override the config (to
+        measure what each stage adds)."""
+        inf = self.inference
+        do_refine = (inf["refine"] if refine is None else refine) and self.refiner is not None
+        n_pass = int(inf["refine_passes"] if passes is None else passes)
+        dets: list[Detection] = []
+        for mask, score in self.rough(image_bgr):
+            if do_refine:
+                assert self.refiner is not None
+                mask, _ = refine_mask(
+                    self.refiner,
+                    image_bgr,
+                    mask,
+                    self.refiner_cfg,
+                    device=self.device,
+                    passes=n_pass,
+                )
+                if not mask.any():
+                    continue  # the full-resolution look found no seam there
+            dets.append(Detection(mask, score, mask_box(mask)))
+        kept = _mask_nms([d.mask for d in dets], float(inf["nms_iou"]))
+        return [dets[i] for i in kept]

@@ -1,0 +1,315 @@
+"""Full-resolution mask refinement on orientation-normalised crops.
+
+Why: a seam is a 7-24 px wide strip lying at any angle across a 640x480 image. Mask R-CNN's
+28x28 mask over the strip's (often nearly square) box has cells wider than the strip, so it cannot
+reach IoU 0.9 however well it is trained. The refiner takes the detector's rough mask, finds the
+seam's axis (PCA of the mask pixels), samples a rotated crop in which the seam runs
+horizontally — 1 image pixel per crop row across the seam (full resolution where precision
+matters), ``along_step`` pixels per column along it — runs a small U-Net on it, and warps the
+probability map back into the image with bilinear interpolation, so the boundary keeps
+sub-pixel precision.
+
+Crop coordinates: column u runs along the axis, row v across it; image point
+``p = c + (u - (W-1)/2) * along_step * d + (v - (H-1)/2) * across_step * n`` with ``d`` the unit
+axis and ``n = (-d_y, d_x)``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+import torch
+import torch.nn.functional as F  # noqa: N812 (the PyTorch convention)
+from torch import nn
+
+
+@dataclass(frozen=True)
+class RefinerConfig:
+    base_channels: int = 16
+    crop_height: int = 96  # samples across the seam (at across_step px each)
+    along_step: float = 2.0  # image px per crop column along the seam
+    margin_px: float = 48.0  # extra length beyond the rough mask's ends
+    train_length: int = 128  # crop columns per training sample
+    threshold: float = 0.5
+
+    def to_dict(self) -> dict[str, float | int]:
+        return dict(self.__dict__)
+
+
+def _block(cin: int, cout: int) -> nn.Sequential:
+    return nn.Sequential(
+        nn.Conv2d(cin, cout, 3, padding=1, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+        nn.Conv2d(cout, cout, 3, padding=1, bias=False),
+        nn.BatchNorm2d(cout),
+        nn.ReLU(inplace=True),
+    )
+
+
+class RefinerNet(nn.Module):
+    """A four-level U-Net: uint8-range BGR FloatTensor[B, 3, H, W] → logits FloatTensor[B, 1, H, W].
+
+    H and W must be multiples of 8. The full-resolution level has a single conv each way
+    (it is the expensive one) and the deeper levels carry the context.
+    """
+
+    def __init__(self, base_channels: int = 16) -> None:
+        super().__init__()
+        b = base_channels
+        self.stem = nn.Sequential(
+            nn.Conv2d(3, b, 3, padding=1, bias=False), nn.BatchNorm2d(b), nn.ReLU(inplace=True)
+        )
+        self.enc2 = _block(b, 2 * b)
+        self.enc3 = _block(2 * b, 4 * b)
+        self.enc4 = _block(4 * b, 6 * b)
+        self.dec3 = _block(6 * b + 4 * b, 4 * b)
+        self.dec2 = _block(4 * b + 2 * b, 2 * b)
+        self.dec1 = nn.Sequential(
+            nn.Conv2d(2 * b + b, b, 3, padding=1, bias=False),
+            nn.BatchNorm2d(b),
+            nn.ReLU(inplace=True),
+        )
+        self.head = nn.Conv2d(b, 1, 1)
+        self.register_buffer("mean", torch.tensor([0.45, 0.45, 0.45]).view(1, 3, 1, 1) * 255)
+        self.register_buffer("std", torch.tensor([0.25, 0.25, 0.25]).view(1, 3, 1, 1) * 255)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        x = (x - self.mean) / self.std
+        e1 = self.stem(x)
+        e2 = self.enc2(F.max_pool2d(e1, 2))
+        e3 = self.enc3(F.max_pool2d(e2, 2))
+        e4 = self.enc4(F.max_pool2d(e3, 2))
+        d3 = self.dec3(torch.cat([F.interpolate(e4, scale_factor=2.0), e3], 1))
+        d2 = self.dec2(torch.cat([F.interpolate(d3, scale_factor=2.0), e2], 1))
+        d1 = self.dec1(torch.cat([F.interpolate(d2, scale_factor=2.0), e1], 1))
+        return self.head(d1)
+
+
+# ----------------------------------------------------------------------------- geometry
+
+
+@dataclass(frozen=True)
+class CropFrame:
+    cx: float
+    cy: float
+    dx: float  # unit axis
+    dy: float
+    width: int  # columns (along)
+    height: int  # rows (across)
+    along_step: float
+    across_step: float = 1.0
+
+    def crop_to_image(self) -> np.ndarray:
+        """2x3 affine mapping crop (u, v) to image (x, y)."""
+        sa, sc = self.along_step, self.across_step
+        nx, ny = -self.dy, self.dx
+        u0, v0 = (self.width - 1) / 2.0, (self.height - 1) / 2.0
+        return np.array(
+            [
+                [self.dx * sa, nx * sc, self.cx - u0 * sa * self.dx - v0 * sc * nx],
+                [self.dy * sa, ny * sc, self.cy - u0 * sa * self.dy - v0 * sc * ny],
+            ],
+            dtype=np.float64,
+        )
+
+
+@dataclass(frozen=True)
+class Axis:
+    cx: float
+    cy: float
+    dx: float
+    dy: float
+    t_min: float  # extent along the axis, image px from (cx, cy)
+    t_max: float
+
+
+def axis_from_mask(mask: np.ndarray, weights: np.ndarray | None = None) -> Axis | None:
+    """Principal axis of a mask's pixels (optionally weighted); None for fewer than 3 pixels."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) < 3:
+        return None
+    pts = np.stack([xs, ys], 1).astype(np.float64)
+    w = np.ones(len(xs)) if weights is None else weights[ys, xs].astype(np.float64)
+    w = w / w.sum()
+    c = (pts * w[:, None]).sum(0)
+    q = pts - c
+    cov = (q * w[:, None]).T @ q
+    _, evecs = np.linalg.eigh(cov)
+    d = evecs[:, 1]
+    if d[0] < 0 or (d[0] == 0 and d[1] < 0):  # a canonical sign: deterministic crops
+        d = -d
+    t = q @ d
+    return Axis(float(c[0]), float(c[1]), float(d[0]), float(d[1]), float(t.min()), float(t.max()))
+
+
+def _line_extent_in_image(axis: Axis, width: int, height: int) -> tuple[float, float]:
+    """Range of t for which c + t*d lies in the image rectangle."""
+    lo, hi = -1e9, 1e9
+    for c, d, size in ((axis.cx, axis.dx, width), (axis.cy, axis.dy, height)):
+        if abs(d) < 1e-9:
+            continue
+        a, b = (-0.5 - c) / d, (size - 0.5 - c) / d
+        lo, hi = max(lo, min(a, b)), min(hi, max(a, b))
+    return lo, hi
+
+
+def frame_for_axis(
+    axis: Axis,
+    image_w: int,
+    image_h: int,
+    cfg: RefinerConfig,
+    across_step: float = 1.0,
+    *,
+    full_line: bool = False,
+) -> CropFrame:
+    """A crop covering the mask's extent plus a margin (or, with ``full_line``, the axis line's
+    whole span in the image), clipped to the image."""
+    lo, hi = _line_extent_in_image(axis, image_w, image_h)
+    if full_line:
+        t0, t1 = lo, hi
+    else:
+        t0 = max(axis.t_min - cfg.margin_px, lo)
+        t1 = min(axis.t_max + cfg.margin_px, hi)
+    if t1 - t0 < 32:
+        t0, t1 = (t0 + t1) / 2 - 16, (t0 + t1) / 2 + 16
+    cols = int(math.ceil((t1 - t0) / cfg.along_step / 8.0)) * 8
+    tc = (t0 + t1) / 2
+    return CropFrame(
+        axis.cx + tc * axis.dx,
+        axis.cy + tc * axis.dy,
+        axis.dx,
+        axis.dy,
+        cols,
+        cfg.crop_height,
+        cfg.along_step,
+        across_step,
+    )
+
+
+def sample_crop(
+    image: np.ndarray, frame: CropFrame, interpolation: int = cv2.INTER_LINEAR
+) -> np.ndarray:
+    return cv2.warpAffine(
+        image,
+        frame.crop_to_image(),
+        (frame.width, frame.height),
+        flags=interpolation | cv2.WARP_INVERSE_MAP,
+        borderMode=cv2.BORDER_REFLECT_101,
+    )
+
+
+def paste_back(prob: np.ndarray, frame: CropFrame, image_w: int, image_h: int) -> np.ndarray:
+    """Crop probabilities → float32[H, W] image probabilities (0 outside the crop)."""
+    return cv2.warpAffine(
+        prob.astype(np.float32),
+        frame.crop_to_image(),
+        (image_w, image_h),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0.0,
+    )
+
+
+# ----------------------------------------------------------------------------- inference
+
+
+@torch.no_grad()
+def refine_mask(
+    net: RefinerNet,
+    image: np.ndarray,
+    rough: np.ndarray,
+    cfg: RefinerConfig,
+    *,
+    device: torch.device | str = "cpu",
+    passes: int = 2,
+) -> tuple[np.ndarray, float]:
+    """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
+
+    The first pass's crop spans the rough axis line across the whole image, so a detection that
+    covers only part of the seam still gets all of it (the refiner learnt where seams end). The
+    second pass re-estimates the axis from the first pass's mask, which is far more accurate
+    than the detector's rough mask, so the seam lies centred and level in the crop.
+    """
+    h, w = image.shape[:2]
+    mask = rough.astype(bool)
+    prob_img = None
+    for k in range(max(1, passes)):
+        axis = axis_from_mask(mask)
+        if axis is None:
+            break
+        frame = frame_for_axis(axis, w, h, cfg, full_line=k == 0)
+        crop = sample_crop(image, frame)
+        x = torch.from_numpy(crop).to(device).permute(2, 0, 1)[None].float()
+        prob = torch.sigmoid(net(x))[0, 0].float().cpu().numpy()
+        prob_img = paste_back(prob, frame, w, h)
+        new_mask = prob_img > cfg.threshold
+        if new_mask.sum() < 3:
+            return np.zeros((h, w), bool), 0.0
+        mask = new_mask
+    if prob_img is None:
+        return np.zeros((h, w), bool), 0.0
+    return mask, float(prob_img[mask].mean())
+
+
+# ----------------------------------------------------------------------------- training data
+
+
+def training_crop(
+    image: np.ndarray,
+    masks: np.ndarray,
+    rng: np.random.Generator,
+    cfg: RefinerConfig,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One (crop uint8[H, L, 3], target float32[H, L]) pair around a jittered seam axis.
+
+    The jitter (angle, offset, scale) covers what the detector's rough mask gets wrong; the
+    window slides along the seam past its ends so the refiner learns where a seam stops. With no
+    seam (negatives, 10 % of samples anyway) the crop lies at a random place and angle.
+    """
+    h, w = image.shape[:2]
+    union = masks.max(0) if len(masks) else np.zeros((h, w), np.uint8)
+    scale = float(np.exp(rng.uniform(math.log(0.75), math.log(1.35))))
+    axis = None
+    if len(masks) and rng.random() > 0.1:
+        axis = axis_from_mask(masks[int(rng.integers(len(masks)))])
+    if axis is None:
+        a = rng.uniform(0, math.pi)
+        axis = Axis(rng.uniform(0, w), rng.uniform(0, h), math.cos(a), math.sin(a), -50.0, 50.0)
+        t_c, off, angle = 0.0, 0.0, 0.0
+    else:
+        t_c = rng.uniform(axis.t_min - 40, axis.t_max + 40)
+        off = rng.uniform(-12, 12)
+        angle = float(np.clip(rng.normal(0, math.radians(4)), -math.radians(10), math.radians(10)))
+    ca, sa = math.cos(angle), math.sin(angle)
+    dx, dy = axis.dx * ca - axis.dy * sa, axis.dx * sa + axis.dy * ca
+    nx, ny = -axis.dy, axis.dx
+    frame = CropFrame(
+        axis.cx + t_c * axis.dx + off * nx,
+        axis.cy + t_c * axis.dy + off * ny,
+        dx,
+        dy,
+        cfg.train_length,
+        cfg.crop_height,
+        cfg.along_step * scale,
+        scale,
+    )
+    crop = sample_crop(image, frame)
+    target = sample_crop(union.astype(np.float32), frame)
+    if rng.random() < 0.5:
+        crop, target = crop[::-1], target[::-1]
+    if rng.random() < 0.5:
+        crop, target = crop[:, ::-1], target[:, ::-1]
+    return np.ascontiguousarray(crop), np.ascontiguousarray(target)
+
+
+def refiner_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """BCE on soft (bilinearly sampled) targets + soft Dice, which optimises overlap directly."""
+    bce = F.binary_cross_entropy_with_logits(logits, target)
+    p = torch.sigmoid(logits)
+    inter = (p * target).sum()
+    dice = 1 - (2 * inter + 1.0) / (p.sum() + target.sum() + 1.0)
+    return bce + 0.5 * dice

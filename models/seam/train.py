@@ -1,0 +1,614 @@
+"""Train the seam segmenter (detector + refiner) within a time budget; resumable.
+
+    seampath train --data DATA --val VAL --out runs/seam --minutes 40
+    seampath train --init models/weights/seam.pt --data NEW_PROFILE --out runs/ft --minutes 15
+    torchrun --nproc-per-node 4 -m app.cli train ...        # DDP, one process per GPU
+
+Two stages share the budget: the Mask R-CNN detector (``1 - refiner_fraction`` of it) on
+images scaled to ``detector_max_side``, then the refiner on orientation-normalised
+full-resolution crops. Learning rates follow warm-up + cosine over the *time* spent in a stage,
+so a run on a busy CPU still ends annealed when its minutes are up.
+
+RUN_DIR gets ``checkpoint.pt`` (every ``checkpoint_minutes`` and at the end, written atomically:
+a kill never leaves a broken file in place of the last good one), ``log.csv``,
+``loss_curve.png``, ``model.pt`` (shippable weights), ``metrics.json`` (validation).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import random
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+from pydantic import Field
+
+from app.config import Config
+from app.errors import InputError
+from app.io_utils import read_image, write_json
+from models.seam.augment import (
+    AugmentConfig,
+    boxes_from_masks,
+    jpeg,
+    photometric,
+    random_affine,
+    warp,
+)
+from models.seam.build import build_segmenter, set_backbone_trainable, train_mode
+from models.seam.checkpoint import (
+    FORMAT,
+    half_state,
+    load_checkpoint,
+    load_state_checked,
+    save_checkpoint,
+)
+from models.seam.data import SeamDataset, load_dataset
+from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter, detector_input, resolve_device
+from models.seam.refine import RefinerConfig, RefinerNet, refiner_loss, training_crop
+
+
+class NonFiniteLossError(RuntimeError):
+    """The loss became NaN/inf; training stopped and the last good checkpoint was kept."""
+
+
+class TrainConfig(Config):
+    """Training recipe (configs/train_seam.yaml). Defaults are the CPU recipe."""
+
+    architecture: str = "mobilenet_v3_fpn_cpu"
+    seed: int = 0
+    batch_size: int = 4
+    det_lr: float = 0.02  # SGD; measured to converge from scratch on this CPU (MEASURED.md)
+    momentum: float = 0.9
+    weight_decay: float = 1e-4
+    warmup_steps: int = 100
+    grad_clip: float = 10.0
+    refiner_fraction: float = Field(0.4, ge=0.0, le=1.0)
+    refiner_lr: float = 3e-3  # AdamW
+    refiner_batch: int = 8
+    crops_per_image: int = 3
+    init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
+    freeze_backbone: bool = False
+    checkpoint_minutes: float = 3.0
+    max_steps: int | None = None  # per stage; for tests and smoke runs
+    val_max_images: int = 200
+    detector: dict[str, Any] = Field(default_factory=dict)
+    refiner: dict[str, Any] = Field(default_factory=dict)
+    inference: dict[str, Any] = Field(default_factory=dict)
+    augment: dict[str, Any] = Field(default_factory=dict)
+
+
+# ----------------------------------------------------------------------------- data
+
+
+class ImageCache:
+    """Decoded images and instance masks, read once (a few hundred 640x480 images fit in RAM)."""
+
+    def __init__(self, dataset: SeamDataset) -> None:
+        self.images: list[np.ndarray] = []
+        self.masks: list[np.ndarray] = []
+        for s in dataset.samples:
+            img = read_image(s.path)
+            if img.shape[:2] != (s.height, s.width):
+                raise InputError(
+                    f"{s.path}: expected {s.width}x{s.height} (annotation), got {img.shape[1]}x{img.shape[0]}"
+                )
+            self.images.append(img)
+            self.masks.append(s.masks())
+
+    def __len__(self) -> int:
+        return len(self.images)
+
+
+def detector_sample(
+    image: np.ndarray,
+    masks: np.ndarray,
+    rng: np.random.Generator,
+    aug: AugmentConfig,
+    max_side: int,
+) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
+    """Augment at full resolution, then scale to the detector's input as inference does."""
+    h, w = image.shape[:2]
+    img, mks = warp(image, masks, random_affine(w, h, rng, aug))
+    small, _ = detector_input(jpeg(img, rng, aug), max_side)
+    # photometric() works on BGR; detector_input returned RGB
+    small = np.ascontiguousarray(
+        photometric(small[..., ::-1], rng, aug, with_jpeg=False)[..., ::-1]
+    )
+    sh, sw = small.shape[:2]
+    if len(mks):
+        mks = np.stack(
+            [
+                cv2.resize(m.astype(np.float32), (sw, sh), interpolation=cv2.INTER_AREA) > 0.5
+                for m in mks
+            ]
+        ).astype(np.uint8)
+    boxes, keep = (
+        boxes_from_masks(mks, min_pixels=4) if len(mks) else (np.zeros((0, 4), np.float32), [])
+    )
+    mks = mks[keep] if len(keep) else np.zeros((0, sh, sw), np.uint8)
+    x = torch.from_numpy(small).permute(2, 0, 1).float() / 255.0
+    target = {
+        "boxes": torch.from_numpy(boxes).float().reshape(-1, 4),
+        "labels": torch.ones(len(boxes), dtype=torch.int64),
+        "masks": torch.from_numpy(mks),
+    }
+    return x, target
+
+
+def refiner_batch(
+    cache: ImageCache,
+    n: int,
+    per_image: int,
+    rng: np.random.Generator,
+    aug: AugmentConfig,
+    cfg: RefinerConfig,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    crops, targets = [], []
+    while len(crops) < n:
+        i = int(rng.integers(len(cache)))
+        img = jpeg(cache.images[i], rng, aug)
+        for _ in range(per_image):
+            c, t = training_crop(img, cache.masks[i], rng, cfg)
+            crops.append(photometric(c, rng, aug, with_jpeg=False))
+            targets.append(t)
+    x = torch.from_numpy(np.stack(crops[:n])).permute(0, 3, 1, 2).float()
+    y = torch.from_numpy(np.stack(targets[:n]))[:, None].float()
+    return x, y
+
+
+# ----------------------------------------------------------------------------- schedule
+
+
+def lr_factor(step: int, progress: float, warmup: int) -> float:
+    """Linear warm-up over ``warmup`` steps, then cosine decay over the stage's time to 2 %."""
+    warm = min(1.0, (step + 1) / max(1, warmup))
+    cos = 0.02 + 0.98 * 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
+    return warm * cos
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed % (2**32))
+    torch.manual_seed(seed)
+
+
+# ----------------------------------------------------------------------------- the run
+
+
+class Trainer:
+    def __init__(
+        self,
+        cfg: TrainConfig,
+        data: SeamDataset,
+        out: Path,
+        *,
+        val: SeamDataset | None = None,
+        minutes: float = 30.0,
+        device: str = "auto",
+        init: str | None = None,
+        resume: bool = False,
+        command: str = "",
+        progress: bool = True,
+    ) -> None:
+        self.cfg, self.data, self.val, self.out = cfg, data, val, out
+        self.budget_s = minutes * 60.0
+        self.progress = progress
+        self.command = command
+        self.rank, self.world = _dist_setup()
+        self.device = resolve_device(device)
+        if self.device.type == "cuda" and self.world > 1:
+            self.device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", 0)))
+            torch.cuda.set_device(self.device)
+        if self.device.type == "cuda" and not torch.cuda.is_available():
+            raise InputError("--device: cuda requested but no CUDA device is available")
+        self.amp = self.device.type == "cuda"
+        if len(data) == 0:
+            raise InputError(f"{data.root}: expected at least one image, got none")
+        self.aug = AugmentConfig(**cfg.augment)
+        self.state: dict[str, Any] = {
+            "stage": "detector",
+            "step": {"detector": 0, "refiner": 0},
+            "elapsed": {"detector": 0.0, "refiner": 0.0},
+        }
+        model_cfg = {
+            "detector": dict(cfg.detector),
+            "refiner": dict(cfg.refiner),
+            "inference": {**INFERENCE_DEFAULTS, **cfg.inference},
+        }
+        self.architecture = cfg.architecture
+        init_ckpt = None
+        ckpt_path = out / "checkpoint.pt"
+        if resume and ckpt_path.is_file():
+            init_ckpt = None
+            resume_ckpt = load_checkpoint(ckpt_path)
+            model_cfg = resume_ckpt["config"]
+            self.architecture = resume_ckpt["architecture"]
+        else:
+            resume_ckpt = None
+            if init is not None:
+                init_ckpt = load_checkpoint(init, architecture=None)
+                if init_ckpt.get("architecture") not in (None, cfg.architecture):
+                    raise InputError(
+                        f"{init}: architecture: expected {cfg.architecture!r} (the config), "
+                        f"got {init_ckpt['architecture']!r}"
+                    )
+                if init_ckpt.get("config"):  # the architecture's shape comes from the file
+                    model_cfg["detector"] = init_ckpt["config"].get("detector", {})
+                    model_cfg["refiner"] = init_ckpt["config"].get("refiner", {})
+                    model_cfg["inference"] = {
+                        **model_cfg["inference"],
+                        **init_ckpt["config"].get("inference", {}),
+                    }
+        self.model_cfg = model_cfg
+        seed_everything(cfg.seed + self.rank)
+        self.rng = np.random.default_rng(cfg.seed + 1000 * self.rank)
+        self.detector = build_segmenter(architecture=self.architecture, **model_cfg["detector"])
+        self.refiner_cfg = RefinerConfig(**model_cfg["refiner"])
+        self.refiner = RefinerNet(self.refiner_cfg.base_channels)
+        lr_scale = 1.0
+        if init_ckpt is not None:
+            load_state_checked(self.detector, init_ckpt["model"], init, "model")
+            if init_ckpt.get("refiner"):
+                load_state_checked(self.refiner, init_ckpt["refiner"], init, "refiner")
+            lr_scale = cfg.init_lr_scale
+        self.lr_scale = lr_scale
+        self.init = init
+        if cfg.freeze_backbone:
+            set_backbone_trainable(self.detector, False)
+        self.detector.to(self.device)
+        self.refiner.to(self.device)
+        self.det_params = [p for p in self.detector.parameters() if p.requires_grad]
+        self.det_opt = torch.optim.SGD(
+            self.det_params,
+            lr=cfg.det_lr * lr_scale,
+            momentum=cfg.momentum,
+            weight_decay=cfg.weight_decay,
+        )
+        self.ref_opt = torch.optim.AdamW(
+            self.refiner.parameters(), lr=cfg.refiner_lr * lr_scale, weight_decay=1e-4
+        )
+        self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
+        if resume_ckpt is not None:
+            self._restore(resume_ckpt, ckpt_path)
+        self.det_module: torch.nn.Module = self.detector
+        self.ref_module: torch.nn.Module = self.refiner
+        if self.world > 1:
+            from torch.nn.parallel import DistributedDataParallel
+
+            ids = [self.device.index] if self.device.type == "cuda" else None
+            self.det_module = DistributedDataParallel(
+                self.detector, device_ids=ids, find_unused_parameters=True
+            )
+            self.ref_module = DistributedDataParallel(self.refiner, device_ids=ids)
+        self.cache = ImageCache(data)
+        self.last_ckpt = time.monotonic()
+
+    # -- checkpoints -----------------------------------------------------------------------
+
+    def _payload(self, *, shipping: bool) -> dict[str, Any]:
+        det = self.detector.state_dict()
+        ref = self.refiner.state_dict()
+        payload: dict[str, Any] = {
+            "format": FORMAT,
+            "architecture": self.architecture,
+            "config": self.model_cfg,
+            "model": half_state(det) if shipping else det,
+            "refiner": half_state(ref) if shipping else ref,
+        }
+        if not shipping:
+            payload["train"] = {
+                "det_opt": self.det_opt.state_dict(),
+                "ref_opt": self.ref_opt.state_dict(),
+                "scaler": self.scaler.state_dict(),
+                "stage": self.state["stage"],
+                "step": dict(self.state["step"]),
+                "elapsed": dict(self.state["elapsed"]),
+                "torch_rng": torch.get_rng_state(),
+                "np_rng": self.rng.bit_generator.state,
+                "lr_scale": self.lr_scale,
+            }
+        return payload
+
+    def save(self) -> None:
+        if self.rank == 0:
+            save_checkpoint(self.out / "checkpoint.pt", self._payload(shipping=False))
+        self.last_ckpt = time.monotonic()
+
+    def _restore(self, ckpt: dict[str, Any], path: Path) -> None:
+        load_state_checked(self.detector, ckpt["model"], path, "model")
+        load_state_checked(self.refiner, ckpt["refiner"], path, "refiner")
+        tr = ckpt.get("train")
+        if not tr:
+            raise InputError(
+                f"{path}: expected a training checkpoint with optimizer state for --resume"
+            )
+        self.det_opt.load_state_dict(tr["det_opt"])
+        self.ref_opt.load_state_dict(tr["ref_opt"])
+        self.scaler.load_state_dict(tr["scaler"])
+        self.state = {
+            "stage": tr["stage"],
+            "step": dict(tr["step"]),
+            "elapsed": dict(tr["elapsed"]),
+        }
+        torch.set_rng_state(tr["torch_rng"])
+        self.rng.bit_generator.state = tr["np_rng"]
+        self.lr_scale = float(tr.get("lr_scale", 1.0))
+
+    # -- logging ---------------------------------------------------------------------------
+
+    def _log(self, row: dict[str, Any]) -> None:
+        if self.rank != 0:
+            return
+        path = self.out / "log.csv"
+        fields = [
+            "stage",
+            "step",
+            "elapsed_s",
+            "lr",
+            "loss",
+            "loss_classifier",
+            "loss_box_reg",
+            "loss_mask",
+            "loss_objectness",
+            "loss_rpn_box_reg",
+        ]
+        new = not path.is_file()
+        with open(path, "a", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=fields, extrasaction="ignore")
+            if new:
+                w.writeheader()
+            w.writerow(row)
+
+    # -- stages ----------------------------------------------------------------------------
+
+    def _stage_budget(self, stage: str) -> float:
+        f = self.cfg.refiner_fraction
+        return self.budget_s * (f if stage == "refiner" else 1.0 - f)
+
+    def _stop_flag(self, stop: bool) -> bool:
+        if self.world == 1:
+            return stop
+        import torch.distributed as dist
+
+        t = torch.tensor([1.0 if stop else 0.0], device=self.device)
+        dist.all_reduce(t, op=dist.ReduceOp.MAX)
+        return bool(t.item() > 0)
+
+    def _run_stage(self, stage: str) -> None:
+        budget = self._stage_budget(stage)
+        if budget <= 0:
+            return
+        cfg = self.cfg
+        opt = self.det_opt if stage == "detector" else self.ref_opt
+        base_lr = (cfg.det_lr if stage == "detector" else cfg.refiner_lr) * self.lr_scale
+        warmup = cfg.warmup_steps if self.init is None else max(1, cfg.warmup_steps // 5)
+        bar = None
+        if self.progress and self.rank == 0:
+            from tqdm import tqdm
+
+            bar = tqdm(
+                total=round(budget),
+                desc=stage,
+                unit="s",
+                leave=True,
+                initial=min(round(budget), round(self.state["elapsed"][stage])),
+            )
+        max_side = int(self.model_cfg["inference"]["detector_max_side"])
+        while True:
+            step = self.state["step"][stage]
+            progress = self.state["elapsed"][stage] / budget
+            done = progress >= 1.0 or (cfg.max_steps is not None and step >= cfg.max_steps)
+            if self._stop_flag(done):
+                break
+            t0 = time.monotonic()
+            lr = base_lr * lr_factor(step, progress, warmup)
+            for g in opt.param_groups:
+                g["lr"] = lr
+            losses = self._detector_step(max_side) if stage == "detector" else self._refiner_step()
+            total = float(sum(losses.values()))
+            if not math.isfinite(total):
+                raise NonFiniteLossError(
+                    f"{stage} step {step}: loss is {total} ({ {k: round(v, 4) for k, v in losses.items()} }); "
+                    f"stopped, last good checkpoint kept in {self.out / 'checkpoint.pt'}"
+                )
+            dt = time.monotonic() - t0
+            self.state["elapsed"][stage] += dt
+            self.state["step"][stage] = step + 1
+            self._log(
+                {
+                    "stage": stage,
+                    "step": step,
+                    "elapsed_s": round(self.state["elapsed"][stage], 2),
+                    "lr": f"{lr:.6g}",
+                    "loss": f"{total:.5f}",
+                    **{k: f"{v:.5f}" for k, v in losses.items()},
+                }
+            )
+            if bar is not None:
+                bar.update(min(dt, max(0.0, budget - bar.n)))
+                bar.set_postfix(step=step, loss=f"{total:.3f}")
+            if time.monotonic() - self.last_ckpt > cfg.checkpoint_minutes * 60:
+                self.save()
+        if bar is not None:
+            bar.close()
+
+    def _detector_step(self, max_side: int) -> dict[str, float]:
+        train_mode(self.detector, backbone_frozen=self.cfg.freeze_backbone)
+        images, targets = [], []
+        for _ in range(self.cfg.batch_size):
+            i = int(self.rng.integers(len(self.cache)))
+            x, t = detector_sample(
+                self.cache.images[i], self.cache.masks[i], self.rng, self.aug, max_side
+            )
+            images.append(x.to(self.device))
+            targets.append({k: v.to(self.device) for k, v in t.items()})
+        with torch.autocast(self.device.type, enabled=self.amp):
+            loss_dict = self.det_module(images, targets)
+            loss = sum(loss_dict.values())
+        if not torch.isfinite(loss):
+            return {k: float(v) for k, v in loss_dict.items()}
+        self.det_opt.zero_grad(set_to_none=True)
+        self.scaler.scale(loss).backward()
+        self.scaler.unscale_(self.det_opt)
+        torch.nn.utils.clip_grad_norm_(self.det_params, self.cfg.grad_clip)
+        self.scaler.step(self.det_opt)
+        self.scaler.update()
+        return {k: float(v.detach()) for k, v in loss_dict.items()}
+
+    def _refiner_step(self) -> dict[str, float]:
+        self.refiner.train()
+        x, y = refiner_batch(
+            self.cache,
+            self.cfg.refiner_batch,
+            self.cfg.crops_per_image,
+            self.rng,
+            self.aug,
+            self.refiner_cfg,
+        )
+        x, y = x.to(self.device), y.to(self.device)
+        with torch.autocast(self.device.type, enabled=self.amp):
+            logits = self.ref_module(x)
+        loss = refiner_loss(logits.float(), y)
+        if not torch.isfinite(loss):
+            return {"loss_refiner": float(loss)}
+        self.ref_opt.zero_grad(set_to_none=True)
+        self.scaler.scale(loss).backward()
+        self.scaler.unscale_(self.ref_opt)
+        torch.nn.utils.clip_grad_norm_(self.refiner.parameters(), self.cfg.grad_clip)
+        self.scaler.step(self.ref_opt)
+        self.scaler.update()
+        return {"loss_refiner": float(loss.detach())}
+
+    # -- top level -------------------------------------------------------------------------
+
+    def run(self) -> dict[str, Any]:
+        self.out.mkdir(parents=True, exist_ok=True)
+        stages = ["detector", "refiner"]
+        for stage in stages[stages.index(self.state["stage"]) :]:
+            self.state["stage"] = stage
+            self._run_stage(stage)
+        self.state["stage"] = "refiner"
+        self.save()
+        result: dict[str, Any] = {}
+        if self.rank == 0:
+            save_checkpoint(self.out / "model.pt", self._payload(shipping=True))
+            plot_losses(self.out / "log.csv", self.out / "loss_curve.png")
+            result = self.validate()
+        _dist_barrier(self.world)
+        return result
+
+    def validate(self) -> dict[str, Any]:
+        from models.seam.evaluate import evaluate_segmenter
+
+        seg = SeamSegmenter(
+            self.detector, self.refiner, self.refiner_cfg, self.model_cfg["inference"], self.device
+        )
+        val, split = (
+            (self.val, "val") if self.val is not None else (self.data, "train (no --val given)")
+        )
+        subset = SeamDataset(val.root, val.format, val.samples[: self.cfg.val_max_images])
+        metrics = evaluate_segmenter(seg, subset, out_dir=None)
+        metrics = {
+            "split": split,
+            "data": str(subset.root),
+            **metrics,
+            "train": {
+                "command": self.command,
+                "architecture": self.architecture,
+                "seed": self.cfg.seed,
+                "minutes": self.budget_s / 60.0,
+                "device": str(self.device),
+                "world_size": self.world,
+                "steps": dict(self.state["step"]),
+                "elapsed_s": {k: round(v, 1) for k, v in self.state["elapsed"].items()},
+                "init": self.init,
+                "images": len(self.data),
+                "augment": asdict(self.aug),
+            },
+        }
+        write_json(self.out / "metrics.json", metrics)
+        return metrics
+
+
+def plot_losses(csv_path: Path, png_path: Path) -> None:
+    """Loss curves of both stages (smoothed) from log.csv."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from app.io_utils import atomic_write
+
+    if not csv_path.is_file():
+        return
+    with open(csv_path, newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for ax, stage in zip(axes, ("detector", "refiner"), strict=True):
+        ys = np.array([float(r["loss"]) for r in rows if r["stage"] == stage])
+        if len(ys):
+            k = max(1, len(ys) // 50)
+            smooth = np.convolve(ys, np.ones(k) / k, mode="valid")
+            ax.plot(ys, alpha=0.3)
+            ax.plot(np.arange(len(smooth)) + k // 2, smooth)
+        ax.set_title(f"{stage} loss")
+        ax.set_xlabel("step")
+        ax.set_yscale("log")
+    fig.tight_layout()
+    atomic_write(png_path, lambda tmp: fig.savefig(tmp, dpi=80))
+    plt.close(fig)
+
+
+def _dist_setup() -> tuple[int, int]:
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world <= 1:
+        return 0, 1
+    import torch.distributed as dist
+
+    if not dist.is_initialized():
+        dist.init_process_group("nccl" if torch.cuda.is_available() else "gloo")
+    return dist.get_rank(), dist.get_world_size()
+
+
+def _dist_barrier(world: int) -> None:
+    if world > 1:
+        import torch.distributed as dist
+
+        dist.barrier()
+
+
+def train(
+    data: str | Path,
+    out: str | Path,
+    *,
+    val: str | Path | None = None,
+    config: TrainConfig | None = None,
+    minutes: float = 30.0,
+    device: str = "auto",
+    init: str | None = None,
+    resume: bool = False,
+    command: str = "",
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Train and validate; returns the metrics written to ``out/metrics.json``."""
+    cfg = config or TrainConfig()
+    trainer = Trainer(
+        cfg,
+        load_dataset(data),
+        Path(out),
+        val=load_dataset(val) if val is not None else None,
+        minutes=minutes,
+        device=device,
+        init=init,
+        resume=resume,
+        command=command,
+        progress=progress,
+    )
+    return trainer.run()

@@ -1,0 +1,130 @@
+"""The evaluation wrapper against pycocotools' published numbers and simple exact cases."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from pycocotools import mask as mask_utils
+
+from models.seam.data import encode_mask
+from models.seam.evaluate import coco_eval, segm_summary
+
+REF = "coco_eval_reference_faster_coco_eval"
+
+
+def _expected(external: Path) -> dict:
+    return json.loads((external / REF / "EXPECTED.json").read_text())
+
+
+@pytest.mark.parametrize("iou_type", ["bbox", "segm"])
+def test_matches_pycocotools_demo_stats(external: Path, iou_type: str) -> None:
+    exp = _expected(external)["cocoapi_fake100"]
+    root = external / REF
+    gt = json.loads((root / exp["gt"]).read_text())
+    results = json.loads((root / exp[iou_type]["results"]).read_text())
+    ev = coco_eval(gt, results, iou_type)
+    np.testing.assert_allclose(ev.stats, exp[iou_type]["stats"], atol=1e-10)
+
+
+def test_matches_small_segm_case(external: Path) -> None:
+    case = _expected(external)["small_segm_test_coco_eval"]
+    root = external / REF
+    gt = json.loads((root / case["gt"]).read_text())
+    dt = json.loads((root / case["dt"]).read_text())
+    heights = {im["id"]: (im["height"], im["width"]) for im in gt["images"]}
+    results = []
+    for ann in dt:  # as the reference does: polygons merged into one RLE, bbox dropped
+        h, w = heights[ann["image_id"]]
+        rle = mask_utils.merge(mask_utils.frPyObjects(ann["segmentation"], h, w))
+        results.append(
+            {
+                "image_id": ann["image_id"],
+                "category_id": ann["category_id"],
+                "score": ann["score"],
+                "segmentation": rle,
+            }
+        )
+    ev = coco_eval(gt, results, "segm")
+    want = case["stats_as_dict"]
+    assert ev.stats[0] == pytest.approx(want["AP_all"], abs=1e-12)
+    assert ev.stats[1] == pytest.approx(want["AP_50"], abs=1e-12)
+    assert ev.stats[2] == pytest.approx(want["AP_75"], abs=1e-12)
+    assert ev.stats[4] == pytest.approx(want["AP_medium"], abs=1e-12)
+
+
+def _strip_gt(n: int) -> tuple[dict, list[np.ndarray]]:
+    images, anns, masks = [], [], []
+    for i in range(n):
+        m = np.zeros((60, 80), np.uint8)
+        m[20 + i : 30 + i, 5:75] = 1
+        masks.append(m)
+        images.append({"id": i + 1, "file_name": f"{i}.png", "width": 80, "height": 60})
+        rle = encode_mask(m)
+        anns.append(
+            {
+                "id": i + 1,
+                "image_id": i + 1,
+                "category_id": 1,
+                "segmentation": rle,
+                "area": int(m.sum()),
+                "bbox": [5, 20 + i, 70, 10],
+                "iscrowd": 0,
+            }
+        )
+    return {"images": images, "annotations": anns, "categories": [{"id": 1, "name": "seam"}]}, masks
+
+
+def test_perfect_and_shifted_detections() -> None:
+    gt, masks = _strip_gt(4)
+    perfect = [
+        {"image_id": i + 1, "category_id": 1, "score": 0.9, "segmentation": encode_mask(m)}
+        for i, m in enumerate(masks)
+    ]
+    s = segm_summary(gt, perfect)
+    assert s["AP"] == pytest.approx(1.0) and all(
+        v == pytest.approx(1.0) for v in s["at_iou"].values()
+    )
+    # one row thicker: IoU 10/11 = 0.909 passes 0.90; two rows: 10/12 = 0.83 fails 0.90, passes 0.80
+    thick = []
+    for i, m in enumerate(masks):
+        t = m.copy()
+        ys = np.nonzero(m.any(1))[0]
+        t[ys.max() + 1 : ys.max() + 1 + (1 if i < 2 else 2), 5:75] = 1
+        thick.append(
+            {
+                "image_id": i + 1,
+                "category_id": 1,
+                "score": 0.9 - 0.1 * i,
+                "segmentation": encode_mask(t),
+            }
+        )
+    s = segm_summary(gt, thick)
+    assert s["at_iou"]["0.80"] == pytest.approx(1.0)
+    assert 0.4 < s["at_iou"]["0.90"] < 0.6
+    assert segm_summary(gt, [])["AP"] == 0.0
+
+
+def test_single_threshold_run_agrees_with_slice() -> None:
+    """at_iou["0.90"] equals COCOeval run with params.iouThrs = [0.9] alone."""
+    gt, masks = _strip_gt(3)
+    rng = np.random.default_rng(0)
+    res = []
+    for i, m in enumerate(masks):
+        t = m.copy()
+        t[:, : int(rng.integers(5, 12))] = 0
+        res.append(
+            {
+                "image_id": i + 1,
+                "category_id": 1,
+                "score": float(rng.random()),
+                "segmentation": encode_mask(t),
+            }
+        )
+    summary = segm_summary(gt, res)
+    for thr in ("0.75", "0.90"):
+        ev = coco_eval(gt, res, "segm", iou_thrs=[float(thr)])
+        p = ev.eval["precision"][0, :, 0, 0, 2]
+        assert summary["at_iou"][thr] == pytest.approx(float(p[p > -1].mean()))

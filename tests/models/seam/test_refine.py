@@ -1,0 +1,71 @@
+"""Orientation-normalised crops: geometry round trip, axis estimate, the refiner's shapes."""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+import torch
+from hypothesis import given
+from hypothesis import strategies as st
+
+from models.seam.infer import mask_iou
+from models.seam.refine import (
+    RefinerConfig,
+    RefinerNet,
+    axis_from_mask,
+    frame_for_axis,
+    paste_back,
+    sample_crop,
+    training_crop,
+)
+
+
+def _strip(angle_deg: float, width: int = 10) -> np.ndarray:
+    mask = np.zeros((480, 640), np.uint8)
+    a = math.radians(angle_deg)
+    d = np.array([math.cos(a), math.sin(a)])
+    c = np.array([320.0, 240.0])
+    p0, p1 = c - 180 * d, c + 180 * d
+    cv2.line(mask, tuple(np.round(p0).astype(int)), tuple(np.round(p1).astype(int)), 1, width)
+    return mask
+
+
+@given(st.floats(0, 180))
+def test_axis_follows_the_strip(angle: float) -> None:
+    axis = axis_from_mask(_strip(angle))
+    assert axis is not None
+    found = math.degrees(math.atan2(axis.dy, axis.dx)) % 180
+    assert min(abs(found - angle), 180 - abs(found - angle)) < 1.0
+    assert 340 < axis.t_max - axis.t_min < 380
+
+
+@given(st.floats(0, 180))
+def test_crop_and_paste_back_round_trip(angle: float) -> None:
+    """A mask sampled into the rotated crop and warped back keeps IoU > 0.95: the crop
+    geometry loses no precision across the strip."""
+    mask = _strip(angle)
+    cfg = RefinerConfig(along_step=1.0)
+    axis = axis_from_mask(mask)
+    assert axis is not None
+    frame = frame_for_axis(axis, 640, 480, cfg)
+    crop = sample_crop(mask.astype(np.float32), frame)
+    assert crop.shape == (cfg.crop_height, frame.width)
+    # in the crop the strip is horizontal and centred: its rows are the middle ones
+    rows = crop.sum(1)
+    assert abs(np.average(np.arange(len(rows)), weights=rows) - (cfg.crop_height - 1) / 2) < 1.0
+    back = paste_back(crop, frame, 640, 480) > 0.5
+    assert mask_iou(back, mask.astype(bool)) > 0.95
+
+
+def test_refiner_shapes_and_training_crop() -> None:
+    net = RefinerNet(8).eval()
+    with torch.no_grad():
+        y = net(torch.rand(2, 3, 96, 64) * 255)
+    assert y.shape == (2, 1, 96, 64)
+    rng = np.random.default_rng(0)
+    image = np.full((480, 640, 3), 100, np.uint8)
+    crop, target = training_crop(image, _strip(30)[None], rng, RefinerConfig())
+    assert crop.shape == (96, 128, 3) and target.shape == (96, 128)
+    assert target.min() >= 0.0 and target.max() <= 1.0

@@ -1,0 +1,122 @@
+"""Training run artefacts, resume, atomic checkpoints, bad weights, non-finite loss."""
+
+from __future__ import annotations
+
+import csv
+import shutil
+from pathlib import Path
+
+import pytest
+import torch
+
+from app.errors import InputError
+from models.seam.build import build_segmenter
+from models.seam.checkpoint import load_checkpoint, save_checkpoint
+from models.seam.infer import SeamSegmenter
+from models.seam.train import NonFiniteLossError, TrainConfig, train
+from tests.models.seam.conftest import TINY_DETECTOR, TINY_INFERENCE
+
+
+def test_run_writes_everything(tiny_run: Path) -> None:
+    for name in ("checkpoint.pt", "model.pt", "log.csv", "loss_curve.png", "metrics.json"):
+        assert (tiny_run / name).is_file(), name
+    with open(tiny_run / "log.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert [r["stage"] for r in rows] == ["detector"] * 2 + ["refiner"] * 2
+    ckpt = load_checkpoint(tiny_run / "model.pt", architecture="mobilenet_v3_fpn_cpu")
+    assert (
+        "train" not in ckpt
+        and ckpt["model"]["roi_heads.box_head.fc6.weight"].dtype == torch.float16
+    )
+    seg = SeamSegmenter.load(tiny_run / "model.pt")
+    assert seg.inference["detector_max_side"] == 160
+
+
+def test_resume_continues_steps(tiny_run: Path, strip_set: Path, tmp_path: Path) -> None:
+    run = tmp_path / "r"
+    shutil.copytree(tiny_run, run)
+    cfg = TrainConfig(
+        max_steps=3, batch_size=2, refiner_batch=2, detector=TINY_DETECTOR, inference=TINY_INFERENCE
+    )
+    # the first run finished both stages; resuming with a higher step cap trains only the rest
+    ck = load_checkpoint(run / "checkpoint.pt")
+    ck["train"]["stage"] = "detector"
+    save_checkpoint(run / "checkpoint.pt", ck)
+    train(strip_set, run, config=cfg, minutes=5, device="cpu", resume=True, progress=False)
+    steps = load_checkpoint(run / "checkpoint.pt")["train"]["step"]
+    assert steps == {"detector": 3, "refiner": 3}
+
+
+def test_interrupted_save_keeps_last_good(
+    tiny_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "checkpoint.pt"
+    shutil.copy(tiny_run / "checkpoint.pt", path)
+    before = path.read_bytes()
+
+    def dies(obj: object, fh: object) -> None:
+        fh.write(b"partial")  # type: ignore[attr-defined]
+        raise KeyboardInterrupt  # a kill in the middle of writing
+
+    monkeypatch.setattr(torch, "save", dies)
+    with pytest.raises(KeyboardInterrupt):
+        save_checkpoint(path, {"format": "x"})
+    assert path.read_bytes() == before
+    assert [p.name for p in tmp_path.iterdir()] == ["checkpoint.pt"]  # no temp file left
+
+
+def test_truncated_and_foreign_weights(tiny_run: Path, strip_set: Path, tmp_path: Path) -> None:
+    cut = tmp_path / "cut.pt"
+    cut.write_bytes((tiny_run / "model.pt").read_bytes()[:5000])
+    with pytest.raises(InputError, match="truncated"):
+        SeamSegmenter.load(cut)
+    with pytest.raises(InputError, match="architecture"):
+        load_checkpoint(tiny_run / "model.pt", architecture="resnet50_fpn_v2")
+    foreign = tmp_path / "foreign.pt"
+    torch.save(torch.nn.Linear(2, 2).state_dict(), foreign)
+    with pytest.raises(InputError, match="do not fit"):
+        build_segmenter(**TINY_DETECTOR, weights_path=foreign)
+    with pytest.raises(InputError, match="architecture"):
+        train(
+            strip_set,
+            tmp_path / "x",
+            init=str(tiny_run / "model.pt"),
+            config=TrainConfig(architecture="resnet50_fpn_v2"),
+            minutes=1,
+            progress=False,
+        )
+
+
+def test_fine_tune_from_init(tiny_run: Path, strip_set: Path, tmp_path: Path) -> None:
+    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2, freeze_backbone=True)
+    metrics = train(
+        strip_set,
+        tmp_path / "ft",
+        config=cfg,
+        minutes=5,
+        device="cpu",
+        init=str(tiny_run / "model.pt"),
+        progress=False,
+    )
+    assert metrics["train"]["init"].endswith("model.pt")
+    assert metrics["split"].startswith("train")
+    # the architecture's shape (tiny detector input) came from the init file
+    assert (
+        load_checkpoint(tmp_path / "ft" / "model.pt")["config"]["inference"]["detector_max_side"]
+        == 160
+    )
+
+
+def test_non_finite_loss_stops(strip_set: Path, tmp_path: Path) -> None:
+    cfg = TrainConfig(
+        max_steps=2,
+        batch_size=1,
+        det_lr=1e30,
+        warmup_steps=1,
+        grad_clip=1e30,
+        detector=TINY_DETECTOR,
+        inference=TINY_INFERENCE,
+        refiner_fraction=0.0,
+    )
+    with pytest.raises(NonFiniteLossError, match="last good checkpoint"):
+        train(strip_set, tmp_path / "nan", config=cfg, minutes=5, device="cpu", progress=False)
