@@ -65,6 +65,7 @@ END_LENGTH_M = 0.040  # beyond the vertex an outer edge must be absent over this
 MAX_LINES = 48
 PER_DIRECTION = 10
 MAX_HYPOTHESES = 30
+MAX_SCORED = 12  # ... of which this many get the expensive terms
 MAX_REFINE = 3  # hypotheses tried at full resolution before giving up  # fully scored after the vectorised first cut
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
@@ -179,35 +180,47 @@ class _Gradients:
         # The unit of "full support": an edge of this strength counts 1. Tied to the noise so
         # faint but real edges (anthracite on a dark table) still count.
         self.unit = float(np.clip(0.5 * self.median_strong, 3.0 * noise + 1.5, 12.0))
+        v = self.valid.copy()
+        v[[0, -1], :] = False
+        v[:, [0, -1]] = False
+        self.valid = v
+        self._valid_flat = v.ravel()
+        self._gx_flat = np.where(v, self.gx, 0.0).ravel()
+        self._gy_flat = np.where(v, self.gy, 0.0).ravel()
+        # gradient within ~32° of the normal: |g·n| > 0.85 |g|
+        self._mag85_flat = np.where(v, 0.85 * self.mag, np.inf).ravel()
 
     def support(
         self, pts: Array, normal: Array, tol: int = 1, signed: bool = False
     ) -> tuple[Array, Array]:
         """Edge support in [0, 1] (or signed in [-1, 1]) at points (..., 2) for edges whose
         normal is ``normal`` (2,) or (..., 2); the best of offsets -tol..tol px along the
-        normal. Returns (values, valid mask)."""
+        normal. Returns (values, valid mask). Nearest-pixel look-ups on flat arrays: this is
+        the coarse stage's inner loop."""
         n = np.broadcast_to(np.asarray(normal, dtype=np.float64), pts.shape)
+        nx, ny = n[..., 0], n[..., 1]
+        px_, py_ = pts[..., 0], pts[..., 1]
         best = np.zeros(pts.shape[:-1])
-        best_signed = np.zeros(pts.shape[:-1])
+        best_dot = np.zeros(pts.shape[:-1])
         ok = np.zeros(pts.shape[:-1], dtype=bool)
         for k in range(-tol, tol + 1):
-            q = pts + k * n
-            c = np.rint(q[..., 0]).astype(np.int64)
-            r = np.rint(q[..., 1]).astype(np.int64)
-            inside = (c >= 0) & (c < self.w) & (r >= 0) & (r < self.h)
-            c = np.clip(c, 0, self.w - 1)
-            r = np.clip(r, 0, self.h - 1)
-            inside &= self.valid[r, c]
-            gx, gy, mag = self.gx[r, c], self.gy[r, c], self.mag[r, c]
-            dot = gx * n[..., 0] + gy * n[..., 1]
-            aligned = np.abs(dot) > 0.85 * mag  # gradient within ~32° of the normal
-            val = np.where(aligned & inside, np.minimum(np.abs(dot) / self.unit, 1.0), 0.0)
+            c = np.clip(np.floor(px_ + k * nx + 0.5), 0, self.w - 1).astype(np.intp)
+            r = np.clip(np.floor(py_ + k * ny + 0.5), 0, self.h - 1).astype(np.intp)
+            idx = r * self.w + c
+            # gradients are zeroed outside the valid region (and on the view's border, where
+            # clipped look-ups land), so no separate validity test is needed here
+            dot = self._gx_flat[idx] * nx + self._gy_flat[idx] * ny
+            adot = np.abs(dot)
+            val = np.where(adot > self._mag85_flat[idx], adot, 0.0)
             better = val > best
-            best = np.where(better, val, best)
-            best_signed = np.where(better, np.sign(dot) * val, best_signed)
+            best = np.maximum(val, best)
+            best_dot = np.where(better, dot, best_dot)
             if k == 0:
-                ok = inside
-        return (best_signed if signed else best), ok
+                ok = self._valid_flat[idx]
+        best = np.minimum(best / self.unit, 1.0)
+        if signed:
+            return np.sign(best_dot) * best, ok
+        return best, ok
 
 
 def _canny_thresholds(grad: _Gradients) -> tuple[float, float]:
@@ -317,7 +330,7 @@ def _score_inner(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
     gap = VERTEX_GAP_M / px
     vals = np.zeros(len(widths))
     for d_along, d_across, length in ((hyp.d1, hyp.d2, hyp.len1), (hyp.d2, hyp.d1, hyp.len2)):
-        t = np.arange(0.0, length, 1.5)
+        t = np.arange(0.0, length, 3.0)
         # the inner edge starts at the inner vertex (t = w along the member)
         pts = (
             hyp.vertex
@@ -348,8 +361,8 @@ def _strip_median(
     """Median top-view colour (BGR) over the strip t in [t0, t1) along member ``member`` and
     u in [u0, u1) across it (u > 0 into the profile); NaN when nothing valid is there."""
     d_along, n_in = (hyp.d1, hyp.d2) if member == 1 else (hyp.d2, hyp.d1)
-    t = np.arange(t0, t1, 1.5)
-    u = np.arange(u0, u1 + 1e-9, 1.0)
+    t = np.arange(t0, t1, 3.0)
+    u = np.arange(u0, u1 + 1e-9, 1.0 if u1 - u0 < 6 else 2.0)
     if t.size == 0 or u.size == 0:
         return np.full(3, np.nan)
     p = hyp.vertex + t[:, None, None] * d_along + u[None, :, None] * n_in
@@ -492,29 +505,28 @@ def _inner_from_lines(
     w_lo = WIDTH_RANGE_M[0] / px
     gap = VERTEX_GAP_M / px
     per_member = []
-    offs = np.array([prof.normals[k] @ prof.feet[k] for k in range(len(angles))])
+    offs = np.einsum("ij,ij->i", prof.normals, prof.feet)
+    parallel = angle_difference(angles[:, None], angles[None, :]) < np.deg2rad(3.0)
     for outer_line, d_along, n_in, length in ((ii, d1, d2, l1), (jj, d2, d1, l2)):
         best = np.zeros((len(V), nb))
-        for k in range(len(angles)):
-            par = angle_difference(angles[k], angles[outer_line]) < np.deg2rad(3.0)
-            nk = prof.normals[k]
-            den = n_in @ nk
-            with np.errstate(divide="ignore", invalid="ignore"):
-                w = (offs[k] - V @ nk) / den
-            b = np.floor((w - w_lo) / 2.0).astype(np.int64)
-            ok = par & (np.abs(den) > 0.9) & (b >= 0) & (b < nb) & (length > w + gap + 10)
-            if not np.any(ok):
-                continue
-            idx = np.flatnonzero(ok)
-            start = V[idx] + w[idx, None] * n_in[idx] + (w[idx, None] + gap) * d_along[idx]
-            t = prof.index(np.full(len(idx), k), start)
-            sgn = np.sign(d_along[idx] @ prof.dirs[k])
-            span = length[idx] - w[idx] - gap
+        m, k = np.nonzero(parallel[outer_line])  # (candidate, parallel line) pairs
+        nk = prof.normals[k]
+        den = np.einsum("ij,ij->i", n_in[m], nk)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            w = (offs[k] - np.einsum("ij,ij->i", V[m], nk)) / den
+        w = np.where(np.isfinite(w), w, -1.0)
+        b = np.floor((w - w_lo) / 2.0).astype(np.int64)
+        ok = (np.abs(den) > 0.9) & (b >= 0) & (b < nb) & (length[m] > w + gap + 10)
+        m, k, w, b = m[ok], k[ok], w[ok], b[ok]
+        if m.size:
+            start = V[m] + w[:, None] * n_in[m] + (w[:, None] + gap) * d_along[m]
+            t = prof.index(k, start)
+            sgn = np.sign(np.einsum("ij,ij->i", d_along[m], prof.dirs[k]))
+            span = length[m] - w - gap
             lo_t = np.where(sgn > 0, t, t - span)
             hi_t = np.where(sgn > 0, t + span, t)
-            sup, _, cnt = prof.mean(np.full(len(idx), k), lo_t, hi_t)
-            sup = np.where(cnt > 8, sup, 0.0)
-            np.maximum.at(best, (idx, b[idx]), sup)
+            sup, _, cnt = prof.mean(k, lo_t, hi_t)
+            np.maximum.at(best, (m, b), np.where(cnt > 8, sup, 0.0))
         # tolerate neighbouring bins (a width on a bin boundary)
         spread = best.copy()
         spread[:, 1:] = np.maximum(spread[:, 1:], best[:, :-1])
@@ -654,6 +666,8 @@ def _coarse(
             plane_z,
         )[0, :2]
     )
+    hyps.sort(key=lambda h: h.outer + INNER_W * h.inner - END_W * h.end, reverse=True)
+    hyps = hyps[:MAX_SCORED]
     for h in hyps:
         if h.inner < 0.9:  # an inner edge may be too weak to be a Hough line: sample it
             inner_lines, width_lines = h.inner, h.width_px
