@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from skimage.measure import find_contours  # imported here, not per call: `ms` is the work
 
 from app.errors import InputError
 
@@ -153,8 +154,6 @@ def outline(
     The image's ``image_size`` = (W, H). A blob the image border cuts still gets a closed
     outline: it runs along the image edge (u = -0.5 or W - 0.5, v likewise), where the cut is.
     """
-    from skimage.measure import find_contours
-
     w_img, h_img = image_size
     x0, y0 = origin
     x1, y1 = x0 + crop.shape[1], y0 + crop.shape[0]

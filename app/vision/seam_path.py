@@ -34,6 +34,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
+from shapely.geometry import LineString
 
 from app.errors import InputError, NothingFoundError
 from app.vision.seam_contour import Component, Outline, binarize, components, outline
@@ -79,7 +80,7 @@ class PathOptions:
     min_length_px: float = 20.0  # shorter than this is not a seam to clean
     min_elongation: float = 2.5  # length / mean width: a seam is a strip
     outline_sigma_px: float = 0.7  # smoothing before marching squares
-    offset_sigma_px: float = 2.5  # smoothing of the centre offset along the path
+    offset_sigma_px: float = 2.0  # smoothing of the centre offset along the path
     iterations: int = 2  # rounds of cross-strip re-pairing (a third changes < 0.01 px)
     join_gap_px: float = 40.0  # longest break between pieces of one seam that is bridged
     join_angle_deg: float = 25.0  # pieces must line up to within this
@@ -386,7 +387,10 @@ def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int]:
     rest = list(pieces[1:])
     joined = 1
     cos_max = float(np.cos(np.deg2rad(opts.join_angle_deg)))
-    look = min(len(line) - 1, 8)
+    # the line's direction at an end, over a couple of widths: the last few pixels at a
+    # break can hook (the break's edge is rarely square to the strip)
+    look_px = max(20.0, 2.0 * pieces[0].width)
+    look = min(len(line) - 1, int(look_px / opts.spacing_px))
     while rest:
         best: tuple[float, int, Array] | None = None
         for idx, other in enumerate(rest):
@@ -417,7 +421,7 @@ def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int]:
         line = best[2]
         rest.pop(best[1])
         joined += 1
-        look = min(len(line) - 1, 8)
+        look = min(len(line) - 1, int(look_px / opts.spacing_px))
     return resample(line, opts.spacing_px), joined
 
 
@@ -559,8 +563,6 @@ def _distances(points: Array, line: Array) -> Array:
 
 
 def _is_simple(line: Array) -> bool:
-    from shapely.geometry import LineString
-
     return bool(LineString(line).is_simple)
 
 
