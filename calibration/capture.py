@@ -234,57 +234,91 @@ class SimCalibrationStation:
     def true_corners(self, base_from_flange: Array) -> Array:
         return project_board(self.camera, self.camera_from_board(base_from_flange), self.board)
 
-    def _board_in_view(self, base_from_flange: Array, margin_px: float = 3.0) -> bool:
-        """All squares and a strip of the white border (0.3 square wide) are in the image:
-        ``findChessboardCorners`` fails on a board whose outer squares are cut off."""
-        sq, c, r = self.board.square, self.board.cols, self.board.rows
-        lo, hi_x, hi_y = -1.3 * sq, (c + 0.3) * sq, (r + 0.3) * sq
-        sheet = np.array([[lo, lo, 0], [hi_x, lo, 0], [hi_x, hi_y, 0], [lo, hi_y, 0]])
-        uv = self.camera.project(transform_points(self.camera_from_board(base_from_flange), sheet))
-        return bool(
-            np.all(np.isfinite(uv))
-            and np.all((uv > margin_px) & (uv < np.array(self.camera.size) - 1 - margin_px))
-        )
+    def _board_in_view(self, base_from_flange: Array) -> bool:
+        return board_in_view(self.camera, self.board, self.camera_from_board(base_from_flange))
 
     def targets(self, n: int, distance: float = 0.3, max_tilt_deg: float = 40.0) -> list[Array]:
-        """``n`` flange poses whose camera sees the whole board from ``distance``, tilted up to
-        ``max_tilt_deg`` and rolled up to ±45°: rotations about many axes, as hand-eye needs."""
-        centre_board = np.array(
-            [
-                (self.board.cols - 1) * self.board.square / 2,
-                (self.board.rows - 1) * self.board.square / 2,
-                0.0,
-            ]
+        """``n`` flange poses from which the wrist camera sees the whole board."""
+        return plan_hand_eye_targets(
+            self.camera,
+            self.board,
+            self.base_from_board,
+            self.flange_from_camera,
+            n,
+            self.rng,
+            distance=distance,
+            max_tilt_deg=max_tilt_deg,
         )
-        centre = self.base_from_board[:3, :3] @ centre_board + self.base_from_board[:3, 3]
-        # The side of the board the camera looks from: against the board's z (into the board).
-        normal = -self.base_from_board[:3, 2]
-        helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-        e1 = np.cross(normal, helper)
-        e1 /= np.linalg.norm(e1)
-        e2 = np.cross(normal, e1)
-        poses: list[Array] = []
-        attempts = 0
-        while len(poses) < n:
-            attempts += 1
-            if attempts > 200 * n:
-                raise RuntimeError(
-                    "could not find views that show the whole board; move the camera back"
-                )
-            tilt = np.radians(self.rng.uniform(8.0, max_tilt_deg))
-            azimuth = self.rng.uniform(0, 2 * np.pi)
-            direction = np.cos(tilt) * normal + np.sin(tilt) * (
-                np.cos(azimuth) * e1 + np.sin(azimuth) * e2
+
+
+def board_in_view(
+    camera: CameraModel, board: Chessboard, camera_from_board: Array, margin_px: float = 3.0
+) -> bool:
+    """All squares and a strip of the white border (0.3 square wide) are in the image:
+    ``findChessboardCorners`` fails on a board whose outer squares are cut off."""
+    sq, c, r = board.square, board.cols, board.rows
+    lo, hi_x, hi_y = -1.3 * sq, (c + 0.3) * sq, (r + 0.3) * sq
+    sheet = np.array([[lo, lo, 0], [hi_x, lo, 0], [hi_x, hi_y, 0], [lo, hi_y, 0]])
+    uv = camera.project(transform_points(camera_from_board, sheet))
+    return bool(
+        np.all(np.isfinite(uv))
+        and np.all((uv > margin_px) & (uv < np.array(camera.size) - 1 - margin_px))
+    )
+
+
+def plan_hand_eye_targets(
+    camera: CameraModel,
+    board: Chessboard,
+    base_from_board: Array,
+    flange_from_camera: Array,
+    n: int,
+    rng: np.random.Generator,
+    distance: float = 0.3,
+    max_tilt_deg: float = 40.0,
+    max_roll_deg: float = 45.0,
+) -> list[Array]:
+    """``n`` ``base_from_flange`` poses for a hand-eye capture around a board.
+
+    The camera looks at the board's centre from ``distance`` (±10 %), tilted 8°..``max_tilt_deg``
+    from the board normal at a random azimuth and rolled up to ±``max_roll_deg`` about its
+    axis, so that the motions rotate about many axes (hand-eye needs at least two; the error
+    shrinks with larger rotations). Only poses that show the whole board are kept. On a real
+    station ``base_from_board`` (touch two corners) and ``flange_from_camera`` (the mount's
+    drawing) need only be roughly right; check reach and collisions before running the list.
+    """
+    centre_board = np.array(
+        [(board.cols - 1) * board.square / 2, (board.rows - 1) * board.square / 2, 0.0]
+    )
+    centre = base_from_board[:3, :3] @ centre_board + base_from_board[:3, 3]
+    # The side of the board the camera looks from: against the board's z (into the board).
+    normal = -base_from_board[:3, 2]
+    helper = np.array([1.0, 0.0, 0.0]) if abs(normal[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(normal, helper)
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    poses: list[Array] = []
+    attempts = 0
+    while len(poses) < n:
+        attempts += 1
+        if attempts > 200 * n:
+            raise InputError(
+                f"hand-eye targets: found only {len(poses)} of {n} poses that show the whole "
+                f"board at {distance} m; expected a larger distance or a smaller board"
             )
-            eye = centre + distance * self.rng.uniform(0.9, 1.1) * direction
-            aim = centre + self.rng.normal(0.0, 0.01, 3)
-            base_from_camera = look_at(eye, aim, up=e2)
-            roll = rotvec_to_matrix([0.0, 0.0, np.radians(self.rng.uniform(-45.0, 45.0))])
-            base_from_camera[:3, :3] = base_from_camera[:3, :3] @ roll
-            base_from_flange = base_from_camera @ invert(self.flange_from_camera)
-            if self._board_in_view(base_from_flange):
-                poses.append(base_from_flange)
-        return poses
+        tilt = np.radians(rng.uniform(8.0, max_tilt_deg))
+        azimuth = rng.uniform(0, 2 * np.pi)
+        direction = np.cos(tilt) * normal + np.sin(tilt) * (
+            np.cos(azimuth) * e1 + np.sin(azimuth) * e2
+        )
+        eye = centre + distance * rng.uniform(0.9, 1.1) * direction
+        aim = centre + rng.normal(0.0, 0.01, 3)
+        base_from_camera = look_at(eye, aim, up=e2)
+        roll = rotvec_to_matrix([0.0, 0.0, np.radians(rng.uniform(-max_roll_deg, max_roll_deg))])
+        base_from_camera[:3, :3] = base_from_camera[:3, :3] @ roll
+        base_from_flange = base_from_camera @ invert(flange_from_camera)
+        if board_in_view(camera, board, invert(base_from_camera) @ base_from_board):
+            poses.append(base_from_flange)
+    return poses
 
 
 def default_station(seed: int = 0, image_noise: float = 2.0) -> SimCalibrationStation:
