@@ -33,7 +33,7 @@ from app.planning.toolpath import Toolpath
 from app.robots.config import SimRobotConfig
 from app.robots.errors import ConnectionLostError, EmergencyStopError, ProtectiveStopError
 from app.robots.robot import Robot, RobotState, SafetyState, single_move
-from app.robots.ur5e import JOINT_LIMITS_RAD, UR5eKinematics
+from app.robots.ur5e import JOINT_LIMITS_RAD, UR5eKinematics, rotvec_matrix
 from app.robots.validation import ValidationReport
 
 Array = NDArray[np.float64]
@@ -279,7 +279,7 @@ class SimRobot(Robot):
         refs = report.joint_solutions
         for k in range(len(prof.t)):
             T = np.eye(4)
-            T[:3, :3] = Rotation.from_rotvec(prof.rotvec[k]).as_matrix()
+            T[:3, :3] = rotvec_matrix(prof.rotvec[k])
             T[:3, 3] = prof.position[k]
             sol = self.kinematics.ik_nearest(T, q_ref)
             if sol is None:  # cannot happen for a validated path; keep the chosen waypoint q

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from calibration.se3 import invert, matrix_to_pose, pose_to_matrix
+from calibration.se3 import invert, pose_to_matrix
 
 Array = NDArray[np.float64]
 
@@ -59,16 +59,6 @@ def _dh(a: float, d: float, alpha: float, theta: float) -> Array:
             [0.0, 0.0, 0.0, 1.0],
         ]
     )
-
-
-def _inv(T: Array) -> Array:
-    """Inverse of a rigid 4x4 transform (R^T, -R^T t)."""
-    out = np.empty((4, 4))
-    Rt = T[:3, :3].T
-    out[:3, :3] = Rt
-    out[:3, 3] = -Rt @ T[:3, 3]
-    out[3] = (0.0, 0.0, 0.0, 1.0)
-    return out
 
 
 def _wrap(angle: float) -> float:
@@ -118,7 +108,8 @@ class UR5eKinematics:
 
     def fk_pose(self, q: ArrayLike) -> Array:
         """TCP pose ``[x, y, z, rx, ry, rz]`` for q."""
-        return matrix_to_pose(self.fk(q))
+        T = self.fk(q)
+        return np.concatenate([T[:3, 3], matrix_rotvec(T[:3, :3])])
 
     def flange_from_tcp(self) -> Array:
         return self._flange_from_tcp.copy()
@@ -135,41 +126,59 @@ class UR5eKinematics:
         about the same axis and only their sum is defined.
         """
         T = np.asarray(base_from_flange, dtype=np.float64)
+        # Plain floats: ~10x faster than 4x4 numpy products for this many small steps.
+        (r11, r12, r13, px), (r21, r22, r23, py), (r31, r32, r33, pz) = T[:3].tolist()
         a2, a3 = self.a[1], self.a[2]
         d1, d4, d5, d6 = self.d[0], self.d[3], self.d[4], self.d[5]
-        p05 = T[:3, 3] - d6 * T[:3, 2]
-        r = math.hypot(p05[0], p05[1])
+        # wrist-2 origin p05 = p06 - d6 z6
+        wx, wy = px - d6 * r13, py - d6 * r23
+        r = math.hypot(wx, wy)
         if r < abs(d4) - 1e-12:
             return np.empty((0, 6))  # wrist centre inside the shoulder cylinder: unreachable
-        phi = math.atan2(p05[1], p05[0])
-        s = min(1.0, abs(d4) / r) if r > 0 else 1.0
-        asin_s = math.asin(s)
-        q1_options = (phi + asin_s, phi + math.pi - asin_s)
+        phi = math.atan2(wy, wx)
+        asin_s = math.asin(min(1.0, abs(d4) / r)) if r > 0 else math.pi / 2
         sols: list[list[float]] = []
-        for q1 in q1_options:
-            T01 = _dh(self.a[0], d1, self.alpha[0], q1)
-            T16 = _inv(T01) @ T
-            c5 = max(-1.0, min(1.0, T16[2, 2]))
-            if abs(T16[2, 2]) > 1.0 + 1e-9:
+        for q1 in (phi + asin_s, phi + math.pi - asin_s):
+            c1, s1 = math.cos(q1), math.sin(q1)
+            # T16 = inv(T01) T with R10 = [[c1, s1, 0], [0, 0, 1], [s1, -c1, 0]], p10 = (0, -d1, 0)
+            R16 = (
+                (c1 * r11 + s1 * r21, c1 * r12 + s1 * r22, c1 * r13 + s1 * r23),
+                (r31, r32, r33),
+                (s1 * r11 - c1 * r21, s1 * r12 - c1 * r22, s1 * r13 - c1 * r23),
+            )
+            p16 = (c1 * px + s1 * py, pz - d1, s1 * px - c1 * py)
+            c5 = R16[2][2]
+            if abs(c5) > 1.0 + 1e-9:
                 continue
-            base5 = math.acos(c5)
+            base5 = math.acos(max(-1.0, min(1.0, c5)))
             for q5 in (base5, -base5):
                 s5 = math.sin(q5)
+                cq5 = math.cos(q5)
                 # acos near 1 gives |q5| ~ 1e-8 from rounding alone: treat that as singular
                 if abs(s5) < _SINGULAR_EPS:
                     q6 = q6_hint
                 else:
-                    q6 = math.atan2(-T16[2, 1] / s5, T16[2, 0] / s5)
-                T45 = _dh(self.a[4], d5, self.alpha[4], q5)
-                T56 = _dh(self.a[5], d6, self.alpha[5], q6)
-                T14 = T16 @ _inv(T45 @ T56)
-                x, y = T14[0, 3], T14[1, 3]
+                    q6 = math.atan2(-R16[2][1] / s5, R16[2][0] / s5)
+                c6, s6 = math.cos(q6), math.sin(q6)
+                # T46 = T45 T56: R46 = [[c5c6, -c5s6, -s5], [s5c6, -s5s6, c5], [-s6, -c6, 0]],
+                # p46 = (-d6 s5, d6 c5, d5); T14 = T16 inv(T46)
+                R46 = ((cq5 * c6, -cq5 * s6, -s5), (s5 * c6, -s5 * s6, cq5), (-s6, -c6, 0.0))
+                p46 = (-d6 * s5, d6 * cq5, d5)
+                p64 = [
+                    -(R46[0][j] * p46[0] + R46[1][j] * p46[1] + R46[2][j] * p46[2])
+                    for j in range(3)
+                ]
+                x = p16[0] + R16[0][0] * p64[0] + R16[0][1] * p64[1] + R16[0][2] * p64[2]
+                y = p16[1] + R16[1][0] * p64[0] + R16[1][1] * p64[1] + R16[1][2] * p64[2]
+                # first column of R14 = R16 R46^T: R16 times the first row of R46
+                col0 = R46[0]
+                r14_00 = R16[0][0] * col0[0] + R16[0][1] * col0[1] + R16[0][2] * col0[2]
+                r14_10 = R16[1][0] * col0[0] + R16[1][1] * col0[1] + R16[1][2] * col0[2]
                 c3 = (x * x + y * y - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
                 if abs(c3) > 1.0 + _SINGULAR_EPS:
                     continue
-                c3 = max(-1.0, min(1.0, c3))
-                base3 = math.acos(c3)
-                q234 = math.atan2(T14[1, 0], T14[0, 0])
+                base3 = math.acos(max(-1.0, min(1.0, c3)))
+                q234 = math.atan2(r14_10, r14_00)
                 for q3 in (base3, -base3):
                     q2 = math.atan2(y, x) - math.atan2(a3 * math.sin(q3), a2 + a3 * math.cos(q3))
                     q4 = q234 - q2 - q3
@@ -185,7 +194,7 @@ class UR5eKinematics:
         return self.ik_flange_all(self.tcp_to_flange(base_from_tcp), q6_hint)
 
     def ik_pose_all(self, pose: ArrayLike, q6_hint: float = 0.0) -> Array:
-        return self.ik_all(pose_to_matrix(pose), q6_hint)
+        return self.ik_all(pose_matrix(pose), q6_hint)
 
     def nearest(self, solutions: ArrayLike, q_ref: ArrayLike) -> Array | None:
         """The solution nearest ``q_ref`` (max-abs joint distance), each joint shifted by 2 pi
@@ -213,7 +222,7 @@ class UR5eKinematics:
         return self.nearest(self.ik_all(base_from_tcp, q6_hint=float(ref[5])), ref)
 
     def ik_pose_nearest(self, pose: ArrayLike, q_ref: ArrayLike) -> Array | None:
-        return self.ik_nearest(pose_to_matrix(pose), q_ref)
+        return self.ik_nearest(pose_matrix(pose), q_ref)
 
     # ------------------------------------------------------------ singularities
     def wrist_center_radius(self, q: ArrayLike) -> float:
@@ -228,3 +237,51 @@ def wrap_to_pi(q: ArrayLike) -> Array:
     a = np.asarray(q, dtype=np.float64)
     out: Array = np.arctan2(np.sin(a), np.cos(a))
     return out
+
+
+# Rodrigues' formulas written out: scipy's Rotation costs ~0.1-0.3 ms per call, which dominated
+# validating and simulating long paths.
+def rotvec_matrix(rv: ArrayLike) -> Array:
+    """Axis-angle vector (3,) -> 3x3 rotation."""
+    x, y, z = (float(v) for v in np.asarray(rv, dtype=np.float64).reshape(3))
+    angle = math.sqrt(x * x + y * y + z * z)
+    if angle < 1e-12:
+        return np.eye(3)
+    x, y, z = x / angle, y / angle, z / angle
+    c, s = math.cos(angle), math.sin(angle)
+    C = 1.0 - c
+    return np.array(
+        [
+            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+            [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+            [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+        ]
+    )
+
+
+def matrix_rotvec(R: ArrayLike) -> Array:
+    """3x3 rotation -> axis-angle vector with angle in [0, pi]."""
+    M = np.asarray(R, dtype=np.float64)
+    cos_a = max(-1.0, min(1.0, (M[0, 0] + M[1, 1] + M[2, 2] - 1.0) / 2.0))
+    angle = math.acos(cos_a)
+    if angle < 1e-9:
+        return np.zeros(3)
+    if angle > math.pi - 1e-6:
+        # near pi the antisymmetric part vanishes: the axis is the dominant column of R + I
+        P = M + np.eye(3)
+        col = int(np.argmax(np.linalg.norm(P, axis=0)))
+        axis = P[:, col] / np.linalg.norm(P[:, col])
+        out: Array = axis * angle
+        return out
+    v = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    result: Array = v / (2.0 * math.sin(angle)) * angle
+    return result
+
+
+def pose_matrix(pose: ArrayLike) -> Array:
+    """UR pose [x, y, z, rx, ry, rz] -> 4x4 (same as calibration.se3.pose_to_matrix, faster)."""
+    p = np.asarray(pose, dtype=np.float64).reshape(6)
+    T = np.eye(4)
+    T[:3, :3] = rotvec_matrix(p[3:])
+    T[:3, 3] = p[:3]
+    return T

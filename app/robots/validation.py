@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from app.errors import SafetyError
 from app.planning.toolpath import Toolpath
 from app.robots.config import RobotLimits
-from app.robots.ur5e import UR5eKinematics
+from app.robots.ur5e import UR5eKinematics, matrix_rotvec, rotvec_matrix
 
 Array = NDArray[np.float64]
 
@@ -372,44 +372,6 @@ def _pose_matrix(pose: Array) -> Array | None:
     T[:3, :3] = rotvec_matrix(pose[3:])
     T[:3, 3] = pose[:3]
     return T
-
-
-# Rodrigues' formulas written out: scipy's Rotation costs ~0.3 ms per call, which dominated
-# validating a 500-waypoint path.
-def rotvec_matrix(rv: Array) -> Array:
-    """Axis-angle vector (3,) -> 3x3 rotation."""
-    x, y, z = float(rv[0]), float(rv[1]), float(rv[2])
-    angle = math.sqrt(x * x + y * y + z * z)
-    if angle < 1e-12:
-        return np.eye(3)
-    x, y, z = x / angle, y / angle, z / angle
-    c, s = math.cos(angle), math.sin(angle)
-    C = 1.0 - c
-    return np.array(
-        [
-            [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-            [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-            [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
-        ]
-    )
-
-
-def matrix_rotvec(R: Array) -> Array:
-    """3x3 rotation -> axis-angle vector with angle in [0, pi]."""
-    cos_a = max(-1.0, min(1.0, (R[0, 0] + R[1, 1] + R[2, 2] - 1.0) / 2.0))
-    angle = math.acos(cos_a)
-    if angle < 1e-9:
-        return np.zeros(3)
-    if angle > math.pi - 1e-6:
-        # near pi the antisymmetric part vanishes: the axis is the dominant column of R + I
-        M = R + np.eye(3)
-        col = int(np.argmax(np.linalg.norm(M, axis=0)))
-        axis = M[:, col] / np.linalg.norm(M[:, col])
-        return axis * angle
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (
-        2.0 * math.sin(angle)
-    )
-    return axis * angle
 
 
 def _check_blends(toolpath: Toolpath, q_sol: Array, seg_len: Array, out: _Collector) -> None:
