@@ -686,11 +686,13 @@ def render(
     world_from_camera: ArrayLike,
     *,
     rng: np.random.Generator | None = None,
+    blur_sigma: float | None = None,
 ) -> Rendered:
     """Render ``scene`` seen by ``camera`` at ``world_from_camera`` (base frame, 4x4).
 
     Without ``rng`` the image is noise-free and fully determined by the scene and pose; with it,
-    exposure, white balance, blur, vignetting and sensor noise are drawn from ``rng``.
+    exposure, white balance, gamma, blur, vignetting and sensor noise are drawn from ``rng``.
+    ``blur_sigma`` (px) overrides the optics' Gaussian blur (0 = none).
     """
     T_wc = np.asarray(world_from_camera, dtype=np.float64).reshape(4, 4)
     frame_from_camera = scene.frame_from_base @ T_wc
@@ -735,16 +737,23 @@ def render(
     # vignetting (cos^k of the field angle) and exposure
     cos_field = rays_cam[:, 2].reshape(h, w)
     if rng is None:
-        vig_k, exposure, wb, blur, noise = 2.0, 1.0, np.ones(3), 0.5, 0.0
+        vig_k, exposure, wb, blur, noise, lut = 2.0, 1.0, np.ones(3), 0.5, 0.0, _GAMMA_LUT
     else:
         vig_k = rng.uniform(0.0, 4.0)
         exposure = rng.uniform(0.7, 1.3)
         wb = rng.uniform(0.93, 1.07, 3)
-        blur = rng.uniform(0.3, 1.0)
+        # optics: mostly sharp, sometimes out of focus (a close-up's shallow depth of field)
+        blur = rng.uniform(0.3, 1.0) if rng.random() < 0.8 else rng.uniform(1.0, 1.7)
         noise = rng.uniform(0.5, 3.5)
+        gamma = rng.uniform(1.8, 2.6)
+        lut = (np.linspace(0.0, 1.0, 4096, dtype=np.float32) ** (1 / gamma) * 255.0).astype(
+            np.float32
+        )
+    if blur_sigma is not None:
+        blur = blur_sigma
     img = img * (cos_field**vig_k)[..., None] * (exposure * wb).astype(np.float32)
     # tone: the white profile under direct light maps near 0.9 before gamma
-    img = _GAMMA_LUT[(np.clip(img * np.float32(1 / 1.25), 0, 1) * 4095).astype(np.int16)]
+    img = lut[(np.clip(img * np.float32(1 / 1.25), 0, 1) * 4095).astype(np.int16)]
     if blur > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur)
     if rng is not None and noise > 0:

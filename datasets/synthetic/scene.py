@@ -177,6 +177,7 @@ class FrameScene:
     seed: int = 0
     wall_lines: list[float] = field(default_factory=list)  # heights of lines on the outer walls
     flash_mix: float = 0.1  # how much the flash colour leans to the profile colour (0..1)
+    colour_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)  # per-channel shade of the colour
 
     # --- derived ---------------------------------------------------------------------------
 
@@ -186,7 +187,8 @@ class FrameScene:
 
     @property
     def albedo(self) -> tuple[float, float, float]:
-        return COLOURS[self.colour]
+        c = np.clip(np.asarray(COLOURS[self.colour]) * np.asarray(self.colour_gain), 0, 1)
+        return (float(c[0]), float(c[1]), float(c[2]))
 
     @property
     def flash_colour(self) -> tuple[float, float, float]:
@@ -659,4 +661,5 @@ def sample_scene(
         seed=seed,
         wall_lines=[float(ph * f) for f in rng.uniform(0.2, 0.9, rng.integers(0, 3))],
         flash_mix=float(rng.uniform(0.0, 0.35)),
+        colour_gain=tuple(float(g) for g in rng.uniform(0.93, 1.07, 3) * rng.uniform(0.9, 1.08)),
     )

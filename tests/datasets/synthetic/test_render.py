@@ -7,6 +7,8 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from calibration.camera import CameraModel
 from calibration.se3 import invert, transform_points
@@ -30,7 +32,8 @@ def kinds_at(scene, camera: CameraModel, T: np.ndarray, uv: np.ndarray) -> np.nd
     return rd._trace(scene, frame_from_camera[:3, 3], d).kind
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4, 5])
+@settings(max_examples=25)
+@given(st.integers(0, 2**31 - 1))
 def test_truth_corner_projects_onto_the_traced_corner(seed: int) -> None:
     """0.3 px inside the projected outer vertex (along the projected diagonal) the rays hit the
     top face or its flash; 0.3 px outside they miss it: the vertex is where the renderer draws
@@ -117,6 +120,33 @@ def test_rendered_corner_edges_fit_the_truth() -> None:
     assert np.linalg.norm(corner - centre) < 0.5
 
 
+def test_edge_antialiasing_matches_a_dense_reference() -> None:
+    """The adaptive 3x3 supersampling of edge pixels against 6x6 supersampling everywhere
+    (a 6x larger render, box-averaged): grey levels agree to a few levels at the edges, so an
+    edge's sub-pixel position survives in the image."""
+    rng = np.random.default_rng(31)
+    scene = sample_scene(rng, cluttered=True)
+    cam0 = fixed_camera()
+    uv0 = cam0.project_base(scene.corner_truth(scene.target_corner).outer_vertex_base)
+    u0, v0 = int(uv0[0]) - 40, int(uv0[1]) - 40
+    cam = crop(cam0, u0, v0, 80, 80)
+    out = rd.render(scene, cam, cam.base_from_camera, blur_sigma=0).image.astype(float)
+    f = 6
+    K = cam.camera_matrix.copy()
+    K[:2, :2] *= f
+    K[:2, 2] = K[:2, 2] * f + (f - 1) / 2  # pixel centres of the dense grid
+    dense = replace(cam, width=80 * f, height=80 * f, camera_matrix=K)
+    ref = rd.render(scene, dense, cam.base_from_camera, blur_sigma=0).image.astype(float)
+    ref = ref.reshape(80, f, 80, f, 3).mean(axis=(1, 3))
+    diff = np.abs(out - ref).max(axis=2)
+    # the gamma curve makes averaging in display space differ slightly from averaging
+    # radiance: allow for it, and compare where the scene has edges
+    edges = np.abs(np.gradient(ref.mean(axis=2))).sum(axis=0) > 20
+    assert edges.sum() > 50
+    assert np.median(diff[edges]) < 6 and np.percentile(diff[edges], 90) < 20
+    assert np.median(diff[~edges]) < 2
+
+
 def _bilinear(img: np.ndarray, q: np.ndarray) -> np.ndarray:
     x, y = q[:, 0], q[:, 1]
     x0, y0 = np.floor(x).astype(int), np.floor(y).astype(int)
@@ -201,3 +231,23 @@ def test_render_timing_smoke() -> None:
     t0 = time.perf_counter()
     rd.render(scene, cam, T, rng=rng)
     assert time.perf_counter() - t0 < 3.0  # generous: two shared cores
+
+
+@settings(max_examples=25)
+@given(st.integers(0, 2**31 - 1))
+def test_wrist_view_pose_scale_and_aim(seed: int) -> None:
+    from datasets.synthetic.cameras import mm_per_px_at
+
+    rng = np.random.default_rng(seed)
+    scene = sample_scene(rng, clean=True)
+    cam = wrist_camera()
+    i = int(rng.integers(0, 4))
+    T = wrist_view_pose(scene, i, rng, camera=cam)
+    assert 0.2 <= mm_per_px_at(cam, T, scene.profile_height) <= 0.36  # tilt adds up to 0.4 %
+    # looking down within 5 degrees
+    assert np.degrees(np.arccos(-T[2, 2])) <= 5.0 + 1e-9
+    # some of the seam is in view
+    line = scene.corner_truth(i).seam_centerline_base
+    uv = cam.project(transform_points(invert(T), line))
+    inside = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 480)
+    assert inside.mean() > 0.3
