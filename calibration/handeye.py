@@ -249,6 +249,8 @@ class HandEyeResult:
             "spread_between_methods": {
                 "rotation_deg": self.spread_deg,
                 "translation_mm": self.spread_m * 1000.0,
+                "median_rotation_deg": self.checks.get("spread_median_deg"),
+                "median_translation_mm": self.checks.get("spread_median_mm"),
             },
             "methods": {
                 name: {
@@ -361,13 +363,20 @@ def _with_spread(
     checks: dict[str, float],
     rms_px: float | None = None,
 ) -> HandEyeResult:
-    spread_deg = max(
-        float(np.degrees(rotation_angle_between(r.flange_from_camera[:3, :3], X[:3, :3])))
-        for r in results.values()
-    )
-    spread_m = max(
-        float(np.linalg.norm(r.flange_from_camera[:3, 3] - X[:3, 3])) for r in results.values()
-    )
+    deg = {
+        name: float(np.degrees(rotation_angle_between(r.flange_from_camera[:3, :3], X[:3, :3])))
+        for name, r in results.items()
+    }
+    metres = {
+        name: float(np.linalg.norm(r.flange_from_camera[:3, 3] - X[:3, 3]))
+        for name, r in results.items()
+    }
+    spread_deg, spread_m = max(deg.values()), max(metres.values())
+    checks = dict(checks)
+    # The median says whether the methods agree as a whole; the largest names one outlier
+    # (Andreff's linear translation is typically it under noise).
+    checks["spread_median_deg"] = float(np.median(list(deg.values())))
+    checks["spread_median_mm"] = 1000.0 * float(np.median(list(metres.values())))
     return HandEyeResult(
         flange_from_camera=X,
         chosen=chosen,
