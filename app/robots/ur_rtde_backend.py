@@ -158,6 +158,12 @@ class URRTDERobot(Robot):
             "setPayload",
         )
 
+    def reconnect(self) -> None:
+        """Operator action after a ConnectionLostError: a fresh driver and connection (with the
+        configured bounded retries). Nothing that was interrupted is resent."""
+        self.disconnect()
+        self.connect()
+
     def disconnect(self) -> None:
         if self._proc is None:
             return

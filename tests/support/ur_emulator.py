@@ -368,9 +368,6 @@ class Controller:
     def _step_motion(self) -> None:
         assert self._motion is not None
         now = time.monotonic()
-        cmd = int(self.inputs.get("input_int_register_0", 0))
-        if cmd in (33, 34) or (cmd == 0 and not self._motion.started_by_path_cmd):
-            pass
         elapsed = now - self._motion.t_start
         f = self.faults
         for kind, after in (

@@ -62,6 +62,12 @@ def test_no_server_is_a_clear_error_at_once(emulator_slot: None) -> None:
         robot.connect()
     assert time.perf_counter() - t0 < 0.5
     assert not robot.is_connected
+    # bounded retries for a controller that is still booting: 1 + 2 tries, then the error
+    patient = URRTDERobot(CFG.model_copy(update={"connect_retries": 2, "retry_delay_s": 0.1}))
+    t0 = time.perf_counter()
+    with pytest.raises(ConnectionLostError, match="no UR controller"):
+        patient.connect()
+    assert 0.2 <= time.perf_counter() - t0 < 1.0
 
 
 def test_connects_and_reads_state(emulator: Any) -> None:
@@ -171,6 +177,32 @@ def test_dropped_connection_is_typed_and_not_retried(robot: URRTDERobot, emulato
     emulator.clear_faults()  # the controller is back; nothing may resend the path
     time.sleep(0.5)
     assert [c for _, c in emulator.snapshot()["commands"]].count(45) == 1
+    robot.reconnect()  # the operator's explicit action
+    assert robot.state().program_running
+    assert [c for _, c in emulator.snapshot()["commands"]].count(45) == 1
+
+
+def test_stop_during_a_path_ends_the_motion(robot: URRTDERobot, emulator: Any) -> None:
+    import threading
+
+    errors: list[BaseException] = []
+
+    def run() -> None:
+        try:
+            robot.move_path(line_path(n=50, speed=0.05))
+        except BaseException as exc:
+            errors.append(exc)
+
+    th = threading.Thread(target=run)
+    th.start()
+    time.sleep(0.4)
+    t_stop = time.monotonic()
+    robot.stop()
+    th.join(timeout=5)
+    assert not th.is_alive()
+    assert errors and isinstance(errors[0], ControlScriptError), errors
+    snap = emulator.snapshot()
+    assert all(t <= t_stop + 0.05 for t, _ in snap["motion"])
 
 
 def test_script_that_never_starts_is_a_clear_error_within_6s(emulator: Any) -> None:
