@@ -49,12 +49,14 @@ class Chessboard:
 
     def require_oriented(self) -> None:
         """Pose work (fixed camera, hand-eye) needs a board frame that is the same in every
-        view; a square pattern is ambiguous by 90 deg and its corner order can turn between
-        views, which silently corrupts the result."""
-        if self.cols == self.rows:
+        view. With both corner counts even or both odd the pattern looks the same turned by
+        180 deg (and a square one by 90 deg), so the corner order — the board frame — can
+        flip between views and silently corrupt the result; one odd and one even count (9x6)
+        makes the orientation unique (OpenCV's advice)."""
+        if self.cols % 2 == self.rows % 2:
             raise InputError(
-                f"--board: expected different corner counts along the two sides for pose "
-                f"work, got {self.cols}x{self.rows} (a square pattern has no unique orientation)"
+                f"--board: expected one odd and one even corner count for pose work, such as "
+                f"9x6, got {self.cols}x{self.rows} (that pattern looks the same turned 180 deg)"
             )
 
     @property

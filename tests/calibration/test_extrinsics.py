@@ -144,3 +144,10 @@ def test_malformed_input_files(tmp_path: Path, text: str, match: str) -> None:
 def test_missing_input_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found"):
         load_fixed_file(tmp_path / "nope.yaml")
+
+
+@pytest.mark.parametrize("size", [(8, 6), (7, 5), (7, 7)])
+def test_symmetric_boards_are_refused_for_pose_work(size: tuple[int, int]) -> None:
+    with pytest.raises(InputError, match="one odd and one even"):
+        Chessboard(*size, 0.02).require_oriented()
+    Chessboard(9, 6, 0.02).require_oriented()  # the unambiguous kind passes
