@@ -227,6 +227,13 @@ def _fpfh_ransac(source: Any, target: Any, voxel: float, seed: int) -> Array:
     return np.asarray(result.transformation, dtype=np.float64).copy()
 
 
+def _better(a: Registration, b: Registration, tol: float = 1e-6) -> bool:
+    """Higher fitness wins; equal fitness (within ``tol``) goes to the lower inlier RMSE."""
+    if a.fitness > b.fitness + tol:
+        return True
+    return abs(a.fitness - b.fitness) <= tol and a.inlier_rmse < b.inlier_rmse
+
+
 def register_clouds(
     source: Any,
     target: Any,
@@ -267,10 +274,7 @@ def register_clouds(
         coarse = icp(src_down, tgt_down, T0, max_distance=4.0 * voxel)
         fine = icp(source, target, coarse.target_from_source, max_distance=1.5 * voxel)
         scored = Registration(fine.target_from_source, fine.fitness, fine.inlier_rmse, method)
-        if best is None or (scored.fitness, -scored.inlier_rmse) > (
-            best.fitness + 1e-9,
-            -best.inlier_rmse,
-        ):
+        if best is None or _better(scored, best):
             best = scored
     assert best is not None
     return best

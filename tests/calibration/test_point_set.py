@@ -147,3 +147,14 @@ def test_pointset_file_and_errors(tmp_path: Path) -> None:
         with pytest.raises(InputError) as info:
             load_pointset_file(str(tmp_path / name))
         assert name in str(info.value)
+
+
+def test_candidate_ranking() -> None:
+    from calibration.point_set import Registration, _better
+
+    eye = np.eye(4)
+    a = Registration(eye, 0.9, 2e-3, "a")
+    b = Registration(eye, 0.9, 1e-3, "b")
+    c = Registration(eye, 0.95, 5e-3, "c")
+    assert _better(b, a) and not _better(a, b)  # tie on fitness: lower RMSE wins
+    assert _better(c, b) and not _better(b, c)  # higher fitness wins
