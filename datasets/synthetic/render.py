@@ -475,7 +475,7 @@ def _profile_albedo(scene: FrameScene, hits: _Hits, idx: NDArray[np.intp]) -> tu
     normal = hits.normal[idx].copy()
     kind = hits.kind[idx]
     rng = np.random.default_rng(scene.seed)
-    if scene.foil:
+    if scene.wood:
         period = rng.uniform(0.0012, 0.004)
         warp = (
             0.0015 * np.sin(along / rng.uniform(0.03, 0.09) + rng.uniform(0, 6) + m)

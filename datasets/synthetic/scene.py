@@ -178,11 +178,19 @@ class FrameScene:
     wall_lines: list[float] = field(default_factory=list)  # heights of lines on the outer walls
     flash_mix: float = 0.1  # how much the flash colour leans to the profile colour (0..1)
     colour_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)  # per-channel shade of the colour
+    foiled: bool = False  # a grey/anthracite colour foil on a white core (see ``foil``)
 
     # --- derived ---------------------------------------------------------------------------
 
     @property
     def foil(self) -> bool:
+        """Foiled on a white core (wood decors always; grey/anthracite when ``foiled``): the
+        flash, the weld line and knife traces show the white core."""
+        return self.colour in FOILS or self.foiled
+
+    @property
+    def wood(self) -> bool:
+        """A wood-grain decor foil."""
         return self.colour in FOILS
 
     @property
@@ -195,7 +203,7 @@ class FrameScene:
         """Foiled profiles show the white core where the flash is; solid ones their own colour,
         a little lighter (the melt is matt and rough)."""
         a = np.asarray(self.albedo)
-        if self.foil or self.colour == "anthracite":
+        if self.foil:
             # the white core, a little of the foil's colour smeared into it
             c = np.asarray(WHITE_CORE) * (1 - self.flash_mix) + a * self.flash_mix
         else:
@@ -661,5 +669,7 @@ def sample_scene(
         seed=seed,
         wall_lines=[float(ph * f) for f in rng.uniform(0.2, 0.9, rng.integers(0, 3))],
         flash_mix=float(rng.uniform(0.0, 0.35)),
-        colour_gain=tuple(float(g) for g in rng.uniform(0.93, 1.07, 3) * rng.uniform(0.9, 1.08)),
+        colour_gain=tuple(float(g) for g in rng.uniform(0.96, 1.04, 3) * rng.uniform(0.9, 1.08)),
+        # grey and anthracite windows are mostly foiled; mass-coloured ones flash in colour
+        foiled=bool(rng.random() < {"grey": 0.5, "anthracite": 0.85}.get(colour, 0.0)),
     )

@@ -7,7 +7,7 @@ Layout (contract in DESIGN.md)::
                             annotation also "centerline_px" [[u, v], ...] and "mm_per_px"
 
 About 15 % of the images are cleaned corners (no flash: either never flashed, or flash removed by
-a pass along its centerline so knife traces remain) and carry no annotation. About 40 % are JPEG
+a pass along its centerline so knife traces remain) and carry no annotation. About 60 % are JPEG
 with quality 60-95. Image k is drawn from ``default_rng([seed, index])``.
 """
 
@@ -30,7 +30,7 @@ from datasets.synthetic.render import Rendered, render
 from datasets.synthetic.scene import FrameScene, Light, sample_scene
 
 NEGATIVE_FRACTION = 0.15
-JPEG_FRACTION = 0.4
+JPEG_FRACTION = 0.6
 MIN_MASK_PX = 30  # a seam sliver smaller than this at the image border is not annotated
 
 
