@@ -318,20 +318,6 @@ def base_from_camera_by_points(
     return T, report
 
 
-__all__ = [
-    "Registration",
-    "Similarity",
-    "base_from_camera_by_points",
-    "icp",
-    "load_cloud",
-    "register_clouds",
-    "rigid_fit",
-    "to_cloud",
-    "transform_error",
-    "umeyama",
-]
-
-
 # --- the pointset input file -------------------------------------------------------------------
 
 
