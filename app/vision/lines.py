@@ -169,7 +169,9 @@ def subpixel_edges_along_normals(
     coords = p[:, None, :] + s[None, :, None] * nrm[:, None, :]
     map_x = coords[..., 0].astype(np.float32)
     map_y = coords[..., 1].astype(np.float32)
-    prof = cv2.remap(gray, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    # cubic: the derivative of a bilinear interpolant is piecewise constant between pixels,
+    # which pulls the located step towards pixel centres by up to ~0.15 px
+    prof = cv2.remap(gray, map_x, map_y, cv2.INTER_CUBIC, borderMode=cv2.BORDER_REPLICATE)
     prof = prof.astype(np.float64)
     deriv = (prof[:, 2:] - prof[:, :-2]) / (2 * step)  # at s[1:-1]
     score = deriv * sign if sign != 0.0 else np.abs(deriv)
