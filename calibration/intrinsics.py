@@ -86,12 +86,22 @@ class IntrinsicsResult:
     board: Board
     image_size: tuple[int, int] = field(default=(0, 0))  # (width, height)
 
+    def suspect_views(self, factor: float = 3.0) -> list[str]:
+        """Views whose RMS is over ``factor`` times the median: a blurred or misdetected
+        board; recalibrating without them is worth a try (OpenCV's left02.jpg is one)."""
+        rms = np.array([v.rms_px for v in self.views])
+        if rms.size < 3:
+            return []
+        limit = factor * float(np.median(rms))
+        return [v.name for v in self.views if v.rms_px > limit]
+
     def summary(self) -> dict[str, object]:
         """The JSON the CLI prints."""
         return {
             "rms_px": self.rms_px,
             "views_used": len(self.views),
             "per_view_rms_px": {v.name: v.rms_px for v in self.views},
+            "suspect_views": self.suspect_views(),
             "rejected": self.rejected,
             "fx": self.camera.fx,
             "fy": self.camera.fy,

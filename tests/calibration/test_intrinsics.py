@@ -68,6 +68,7 @@ def test_opencv_sample_matches_stored_result(external: Path) -> None:
     per_view = np.array([v.rms_px for v in result.views])
     assert np.max(np.abs(per_view - stored["per_view"])) < 0.01
     assert result.rejected == []
+    assert result.suspect_views() == ["left02.jpg"]  # stored per-view error 1.18 px
 
 
 def test_without_the_flag_fx_and_fy_differ(external: Path) -> None:
