@@ -70,8 +70,9 @@ _RAY_CACHE: OrderedDict[bytes, F32] = OrderedDict()
 
 def _undistort(camera: CameraModel, xy_d: Array, x0: Array, iterations: int) -> Array:
     """Invert CameraModel.distort_normalized by Newton's method from x0 (quadratic
-    convergence: 4 steps from the distorted point itself reach 1e-12 for k1 ~ -0.1)."""
-    k1, k2, p1, p2, k3 = camera.distortion
+    convergence: 4 steps from the distorted point itself reach 1e-12 for k1 ~ -0.1).
+    Works in the precision of its inputs (python-float coefficients keep float32 float32)."""
+    k1, k2, p1, p2, k3 = (float(c) for c in camera.distortion)
     x, y = x0[..., 0].copy(), x0[..., 1].copy()
     xd, yd = xy_d[..., 0], xy_d[..., 1]
     for _ in range(iterations):
@@ -102,7 +103,8 @@ def pixel_rays_exact(camera: CameraModel, uv: ArrayLike, iterations: int = 5) ->
 def image_rays(camera: CameraModel) -> F32:
     """Unit rays (H*W, 3) for every pixel centre, cached per intrinsics.
 
-    Undistortion by Newton's method (5 steps, exact to ~1e-12 in normalised coordinates).
+    Undistortion: Newton's method to convergence on a coarse grid, bicubic interpolation, one
+    Newton step per pixel (error ~1e-7 in normalised coordinates, ~2e-4 px).
     """
     key = (
         np.array([camera.width, camera.height], dtype=np.float64).tobytes()
@@ -113,9 +115,14 @@ def image_rays(camera: CameraModel) -> F32:
         _RAY_CACHE.move_to_end(key)
         return _RAY_CACHE[key]
     w, h = camera.width, camera.height
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    uv = np.stack([u.ravel(), v.ravel()], axis=-1)
-    xy_d = camera.pixels_to_normalized(uv)
+    # full-resolution maths in float32 (the result is stored as float32 anyway; one Newton
+    # step in float32 leaves ~1e-7 in normalised coordinates, 2e-4 px)
+    fx, fy, cx, cy = (float(c) for c in (camera.fx, camera.fy, camera.cx, camera.cy))
+    skew = float(camera.camera_matrix[0, 1])
+    u = np.arange(w, dtype=np.float32)[None, :]
+    v = np.arange(h, dtype=np.float32)[:, None]
+    yd = np.broadcast_to((v - cy) / fy, (h, w))
+    xd = (u - cx - skew * yd) / fx
     if np.any(camera.distortion):
         # exact on a coarse grid, interpolated (remap's 1/32-cell map quantisation leaves
         # ~1e-5), then one Newton step at full resolution squares that error away
@@ -124,18 +131,19 @@ def image_rays(camera: CameraModel) -> F32:
         gv = np.arange(-2 * step, h + 3 * step, step, dtype=np.float64)
         GU, GV = np.meshgrid(gu, gv)
         gd = camera.pixels_to_normalized(np.stack([GU.ravel(), GV.ravel()], axis=-1))
-        gx = _undistort(camera, gd, gd, 6).reshape(gv.size, gu.size, 2)
-        mx = (u / step + 2).astype(np.float32)
-        my = (v / step + 2).astype(np.float32)
-        x0 = np.stack(
-            [cv2.remap(gx[..., k], mx, my, cv2.INTER_CUBIC).ravel() for k in range(2)], axis=-1
-        )
-        xy = _undistort(camera, xy_d, x0, 1)
+        gx = _undistort(camera, gd, gd, 6).reshape(gv.size, gu.size, 2).astype(np.float32)
+        mx = np.ascontiguousarray(np.broadcast_to(u / step + 2, (h, w)))
+        my = np.ascontiguousarray(np.broadcast_to(v / step + 2, (h, w)))
+        x0 = np.stack([cv2.remap(gx[..., k], mx, my, cv2.INTER_CUBIC) for k in range(2)], -1)
+        xy = _undistort(camera, np.stack([xd, yd], axis=-1), x0, 1)
+        x, y = xy[..., 0].ravel(), xy[..., 1].ravel()
     else:
-        xy = xy_d
-    rays = np.concatenate([xy, np.ones((xy.shape[0], 1))], axis=-1)
-    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
-    out = rays.astype(np.float32)
+        x, y = xd.ravel(), np.ascontiguousarray(yd).ravel()
+    inv = 1.0 / np.sqrt(x * x + y * y + 1.0)
+    out = np.empty((w * h, 3), dtype=np.float32)
+    out[:, 0] = x * inv
+    out[:, 1] = y * inv
+    out[:, 2] = inv
     _RAY_CACHE[key] = out
     while len(_RAY_CACHE) > 4:
         _RAY_CACHE.popitem(last=False)
@@ -566,7 +574,10 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
     T = scene.base_from_frame
     tab = np.nonzero(kind == TABLE)[0]
     if tab.size:
-        xy_base = (hits.p[tab, :2] @ T[:2, :2].T.astype(np.float32) + T[:2, 3]).astype(np.float32)
+        lx, ly = hits.p[tab, 0], hits.p[tab, 1]
+        xy_base = np.empty((tab.size, 2), dtype=np.float32)
+        xy_base[:, 0] = np.float32(T[0, 0]) * lx + np.float32(T[0, 1]) * ly + np.float32(T[0, 3])
+        xy_base[:, 1] = np.float32(T[1, 0]) * lx + np.float32(T[1, 1]) * ly + np.float32(T[1, 3])
         albedo[tab] = _table_albedo(scene, xy_base, gsd)
     prof = np.nonzero(kind >= TOP)[0]
     if prof.size:
@@ -680,6 +691,16 @@ def _keys(hits: _Hits, scene: FrameScene) -> NDArray[np.int32]:
     return key
 
 
+def _rotate(v: F32, R: F32) -> F32:
+    """v @ R.T for (N, 3) float32 by components (numpy's matmul with an inner size of 3 does
+    not reach BLAS and is ~6x slower)."""
+    out = np.empty_like(v)
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    for k in range(3):
+        out[:, k] = R[k, 0] * x + R[k, 1] * y + R[k, 2] * z
+    return out
+
+
 def render(
     scene: FrameScene,
     camera: CameraModel,
@@ -700,10 +721,11 @@ def render(
     o = frame_from_camera[:3, 3]
     w, h = camera.width, camera.height
     rays_cam = image_rays(camera)
-    d = rays_cam @ R.T
+    d = _rotate(rays_cam, R)
     hits = _trace(scene, o, d)
-    finite = np.isfinite(hits.t)
-    med_t = float(np.median(hits.t[finite])) if np.any(finite) else 1.0
+    t_few = hits.t[::61]
+    finite = np.isfinite(t_few)
+    med_t = float(np.median(t_few[finite])) if np.any(finite) else 1.0
     gsd = med_t / camera.fx
     rad = _shade(scene, hits, d, gsd)
     label = hits.label.copy()
@@ -724,7 +746,7 @@ def render(
         uu = (ei % w).astype(np.float64)
         vv = (ei // w).astype(np.float64)
         uv = np.stack([(uu[:, None] + ou[None]).ravel(), (vv[:, None] + ov[None]).ravel()], axis=-1)
-        rs = pixel_rays_exact(camera, uv).astype(np.float32) @ R.T
+        rs = _rotate(pixel_rays_exact(camera, uv).astype(np.float32), R)
         sh = _trace(scene, o, rs)
         srad = _shade(scene, sh, rs, gsd).reshape(ei.size, k * k, 3)
         rad[ei] = srad.mean(axis=1)
