@@ -91,7 +91,13 @@ def _emulator() -> dict[str, Any]:
         out["no_server_error_ms"] = round(1e3 * (time.perf_counter() - t0), 1)
     emu = EmulatorProcess(time_scale=1.0).start()
     try:
+        cold = URRTDERobot(cfg)
+        t0 = time.perf_counter()
+        cold.connect()  # driver started just before: connect waits for it
+        out["connect_cold_ms"] = round(1e3 * (time.perf_counter() - t0), 1)
+        cold.disconnect()
         robot = URRTDERobot(cfg)
+        time.sleep(1.5)  # as in a station: the robot object is made at start-up
         t0 = time.perf_counter()
         robot.connect()
         out["connect_ms"] = round(1e3 * (time.perf_counter() - t0), 1)

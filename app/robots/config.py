@@ -101,6 +101,9 @@ class URRTDERobotConfig(_RobotCommon):
     # 0 fails at once. Motion itself is never retried.
     connect_retries: int = Field(0, ge=0, le=10)
     retry_delay_s: float = Field(1.0, ge=0, le=30)
+    # Start the ur_rtde driver process when the robot object is made, so connect() does not
+    # wait for an interpreter and ur_rtde to load (~0.2-1 s on a busy station PC).
+    prestart_driver: bool = True
     # Socket timeout of the dashboard client (s).
     dashboard_timeout_s: float = Field(2.0, gt=0)
 

@@ -29,6 +29,7 @@ import socket
 import subprocess
 import sys
 import time
+import weakref
 from pathlib import Path
 from typing import Any
 
@@ -52,7 +53,10 @@ from app.robots.validation import ValidationReport
 RTDE_PORT = 30004
 # ur_rtde waits 5 s for its control script to report running; our deadline for connect()
 # is that plus the process start and the RTDE handshake.
-CONNECT_DEADLINE_S = 9.0
+# ur_rtde gives its control script 5 s to report running (then RuntimeError). Our own deadline
+# for connect() sits just above that, so "never starts" is an error within 6 s even when the
+# machine is loaded and ur_rtde's answer is late.
+CONNECT_DEADLINE_S = 5.8
 CALL_DEADLINE_S = 5.0
 SAFETY_BIT_PROTECTIVE = 2
 # After a False, how long to wait for the safety state to explain it (the receive stream may
@@ -75,6 +79,12 @@ class URRTDERobot(Robot):
         self.name = f"UR controller at {config.host}"
         self._proc: Any = None
         self._pipe: Any = None
+        # A driver started now (interpreter + ur_rtde imported) so connect() does not wait
+        # for it; finalize() ends it if this object is dropped without connecting.
+        self._warm: tuple[Any, Channel] | None = None
+        if config.prestart_driver:
+            self._warm = _spawn_driver()
+            weakref.finalize(self, _end_process, self._warm[0])
         self._dashboard = DashboardClient(
             config.host, config.dashboard_port, config.dashboard_timeout_s
         )
@@ -121,9 +131,8 @@ class URRTDERobot(Robot):
         self._start_driver()
         host = self.config.host
         try:
-            times = self._call(
-                "connect", CONNECT_DEADLINE_S, host=host, frequency=self.config.rtde_frequency_hz
-            )
+            left = CONNECT_DEADLINE_S - (time.perf_counter() - t0)
+            times = self._call("connect", left, host=host, frequency=self.config.rtde_frequency_hz)
         except _DriverError as exc:
             self._kill_driver()
             if "Could not connect" in exc.message or "Connection refused" in exc.message:
@@ -140,7 +149,8 @@ class URRTDERobot(Robot):
         except _DeadlineError:
             self._kill_driver()
             raise ControlScriptError(
-                f"control script never started on {host} (no answer within {CONNECT_DEADLINE_S:.0f} s)"
+                f"control script never started on {host} "
+                f"(ur_rtde: no answer within {CONNECT_DEADLINE_S:.1f} s)"
             ) from None
         self.connect_times_s = {**times, "total_s": time.perf_counter() - t0}
         with contextlib.suppress(ConnectionLostError):
@@ -186,31 +196,13 @@ class URRTDERobot(Robot):
 
     # ---------------------------------------------------------- driver plumbing
     def _start_driver(self) -> None:
-        to_child_r, to_child_w = os.pipe()
-        from_child_r, from_child_w = os.pipe()
-        repo_root = str(Path(__file__).resolve().parents[2])
-        env = dict(os.environ)
-        env["PYTHONPATH"] = repo_root + (
-            os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else ""
-        )
-        try:
-            self._proc = subprocess.Popen(
-                [
-                    sys.executable,
-                    "-m",
-                    "app.robots.ur_rtde_driver",
-                    str(to_child_r),
-                    str(from_child_w),
-                ],
-                pass_fds=(to_child_r, from_child_w),
-                stdin=subprocess.DEVNULL,
-                env=env,
-                cwd=repo_root,
-            )
-        finally:
-            os.close(to_child_r)
-            os.close(from_child_w)
-        self._pipe = Channel(from_child_r, to_child_w)
+        warm, self._warm = self._warm, None
+        if warm is not None and warm[0].poll() is None:
+            self._proc, self._pipe = warm
+            return
+        if warm is not None:
+            warm[1].close()
+        self._proc, self._pipe = _spawn_driver()
 
     def _kill_driver(self) -> None:
         """End the driver, and with it any reconnect-and-resend ur_rtde might attempt."""
@@ -394,6 +386,36 @@ class URRTDERobot(Robot):
             raise ControlScriptError(
                 f"{self.name}: control script did not restart after the protective stop"
             )
+
+
+def _spawn_driver() -> tuple[subprocess.Popen[bytes], Channel]:
+    """Start ``python -m app.robots.ur_rtde_driver`` with a JSON-lines channel on two pipes."""
+    to_child_r, to_child_w = os.pipe()
+    from_child_r, from_child_w = os.pipe()
+    repo_root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = repo_root + (
+        os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else ""
+    )
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "app.robots.ur_rtde_driver", str(to_child_r), str(from_child_w)],
+            pass_fds=(to_child_r, from_child_w),
+            stdin=subprocess.DEVNULL,
+            env=env,
+            cwd=repo_root,
+        )
+    finally:
+        os.close(to_child_r)
+        os.close(from_child_w)
+    return proc, Channel(from_child_r, to_child_w)
+
+
+def _end_process(proc: subprocess.Popen[bytes]) -> None:
+    if proc.poll() is None:
+        proc.kill()
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            proc.wait(timeout=2.0)
 
 
 def path_rows(toolpath: Toolpath) -> list[list[float]]:

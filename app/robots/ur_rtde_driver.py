@@ -208,6 +208,11 @@ class _Driver:
 def main(argv: list[str]) -> int:
     """Child-process entry point: ``python -m app.robots.ur_rtde_driver READ_FD WRITE_FD``."""
     channel = Channel(int(argv[0]), int(argv[1]))
+    # Import ur_rtde now: a driver is started ahead of connect() (prestart_driver), and this
+    # is most of its start-up time.
+    import rtde_control  # noqa: F401
+    import rtde_receive  # noqa: F401
+
     _Driver(channel).serve()
     return 0
 

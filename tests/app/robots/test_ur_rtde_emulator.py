@@ -55,15 +55,19 @@ def robot(emulator: Any) -> Iterator[URRTDERobot]:
         emulator.clear_faults()
 
 
-def test_no_server_is_a_clear_error_at_once(emulator_slot: None) -> None:
-    robot = _robot()
+def test_no_server_is_a_clear_error_at_once() -> None:
+    # 127.0.0.2 is loopback too, and nothing listens there (the emulator binds 127.0.0.1 only),
+    # so this test needs neither the emulator lock nor free ports.
+    robot = URRTDERobot(CFG.model_copy(update={"host": "127.0.0.2"}))
     t0 = time.perf_counter()
-    with pytest.raises(ConnectionLostError, match=r"no UR controller at 127\.0\.0\.1:30004"):
+    with pytest.raises(ConnectionLostError, match=r"no UR controller at 127\.0\.0\.2:30004"):
         robot.connect()
     assert time.perf_counter() - t0 < 0.5
     assert not robot.is_connected
     # bounded retries for a controller that is still booting: 1 + 2 tries, then the error
-    patient = URRTDERobot(CFG.model_copy(update={"connect_retries": 2, "retry_delay_s": 0.1}))
+    patient = URRTDERobot(
+        CFG.model_copy(update={"host": "127.0.0.2", "connect_retries": 2, "retry_delay_s": 0.1})
+    )
     t0 = time.perf_counter()
     with pytest.raises(ConnectionLostError, match="no UR controller"):
         patient.connect()

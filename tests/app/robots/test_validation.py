@@ -311,7 +311,9 @@ class SpyURRobot(URRTDERobot):
     """The real ur_rtde backend with the driver replaced by a recorder."""
 
     def __init__(self) -> None:
-        super().__init__(URRTDERobotConfig(host="127.0.0.1", tcp_offset=TCP_OFFSET))
+        super().__init__(
+            URRTDERobotConfig(host="127.0.0.1", tcp_offset=TCP_OFFSET, prestart_driver=False)
+        )
         self._proc = SimpleNamespace(poll=lambda: None)  # "alive"
         self.calls: list[str] = []
 
