@@ -4,9 +4,9 @@
     seampath train --init models/weights/seam.pt --data NEW_PROFILE --out runs/ft --minutes 15
     torchrun --nproc-per-node 4 -m app.cli train ...        # DDP, one process per GPU
 
-Two stages share the budget: the Mask R-CNN detector (``1 - refiner_fraction`` of it) on
-images scaled to ``detector_max_side``, then the refiner on orientation-normalised
-full-resolution crops. Learning rates follow warm-up + cosine over the *time* spent in a stage,
+Two networks share the budget, trained in interleaved steps: the Mask R-CNN detector
+(``1 - refiner_fraction`` of the time) on images scaled to ``detector_max_side``, and the
+refiner on orientation-normalised full-resolution crops. Learning rates follow warm-up + cosine over the *time* spent in a stage,
 so a run on a busy CPU still ends annealed when its minutes are up.
 
 RUN_DIR gets ``checkpoint.pt`` (every ``checkpoint_minutes`` and at the end, written atomically:
@@ -213,7 +213,6 @@ class Trainer:
             raise InputError(f"{data.root}: expected at least one image, got none")
         self.aug = AugmentConfig(**cfg.augment)
         self.state: dict[str, Any] = {
-            "stage": "detector",
             "step": {"detector": 0, "refiner": 0},
             "elapsed": {"detector": 0.0, "refiner": 0.0},
         }
@@ -275,6 +274,7 @@ class Trainer:
             self.refiner.parameters(), lr=cfg.refiner_lr * lr_scale, weight_decay=1e-4
         )
         self.scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
+        self.ref_scaler = torch.amp.GradScaler("cuda", enabled=self.amp)
         if resume_ckpt is not None:
             self._restore(resume_ckpt, ckpt_path)
         self.det_module: torch.nn.Module = self.detector
@@ -307,7 +307,7 @@ class Trainer:
                 "det_opt": self.det_opt.state_dict(),
                 "ref_opt": self.ref_opt.state_dict(),
                 "scaler": self.scaler.state_dict(),
-                "stage": self.state["stage"],
+                "ref_scaler": self.ref_scaler.state_dict(),
                 "step": dict(self.state["step"]),
                 "elapsed": dict(self.state["elapsed"]),
                 "torch_rng": torch.get_rng_state(),
@@ -332,8 +332,8 @@ class Trainer:
         self.det_opt.load_state_dict(tr["det_opt"])
         self.ref_opt.load_state_dict(tr["ref_opt"])
         self.scaler.load_state_dict(tr["scaler"])
+        self.ref_scaler.load_state_dict(tr["ref_scaler"])
         self.state = {
-            "stage": tr["stage"],
             "step": dict(tr["step"]),
             "elapsed": dict(tr["elapsed"]),
         }
@@ -381,32 +381,50 @@ class Trainer:
         dist.all_reduce(t, op=dist.ReduceOp.MAX)
         return bool(t.item() > 0)
 
-    def _run_stage(self, stage: str) -> None:
-        budget = self._stage_budget(stage)
-        if budget <= 0:
-            return
+    def _pick_stage(self) -> str | None:
+        """The stage that is furthest behind its share of the budget, or None when both are done.
+
+        Interleaving (rather than detector first, refiner second) means every checkpoint holds
+        two partly trained networks: a run cut short on a busy machine still ships both.
+        """
         cfg = self.cfg
-        opt = self.det_opt if stage == "detector" else self.ref_opt
-        base_lr = (cfg.det_lr if stage == "detector" else cfg.refiner_lr) * self.lr_scale
+        best, best_progress = None, 2.0
+        for stage in ("detector", "refiner"):
+            budget = self._stage_budget(stage)
+            if budget <= 0:
+                continue
+            progress = self.state["elapsed"][stage] / budget
+            capped = cfg.max_steps is not None and self.state["step"][stage] >= cfg.max_steps
+            if progress < 1.0 and not capped and progress < best_progress:
+                best, best_progress = stage, progress
+        return best
+
+    def _run_interleaved(self) -> None:
+        cfg = self.cfg
         warmup = cfg.warmup_steps if self.init is None else max(1, cfg.warmup_steps // 5)
         bar = None
         if self.progress and self.rank == 0:
             from tqdm import tqdm
 
+            done = sum(self.state["elapsed"].values())
             bar = tqdm(
-                total=round(budget),
-                desc=stage,
-                unit="s",
-                leave=True,
-                initial=min(round(budget), round(self.state["elapsed"][stage])),
+                total=round(self.budget_s),
+                desc="train",
+                initial=min(round(self.budget_s), round(done)),
+                bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]",
             )
         max_side = int(self.model_cfg["inference"]["detector_max_side"])
         while True:
+            stage = self._pick_stage()
+            if self._stop_flag(stage is None):
+                break
+            # ranks agree on the stage: their clocks differ, so rank 0's choice is broadcast
+            stage = self._agree(stage or "detector")
+            budget = self._stage_budget(stage)
+            opt = self.det_opt if stage == "detector" else self.ref_opt
+            base_lr = (cfg.det_lr if stage == "detector" else cfg.refiner_lr) * self.lr_scale
             step = self.state["step"][stage]
             progress = self.state["elapsed"][stage] / budget
-            done = progress >= 1.0 or (cfg.max_steps is not None and step >= cfg.max_steps)
-            if self._stop_flag(done):
-                break
             t0 = time.monotonic()
             lr = base_lr * lr_factor(step, progress, warmup)
             for g in opt.param_groups:
@@ -414,8 +432,9 @@ class Trainer:
             losses = self._detector_step(max_side) if stage == "detector" else self._refiner_step()
             total = float(sum(losses.values()))
             if not math.isfinite(total):
+                detail = {k: round(v, 4) for k, v in losses.items()}
                 raise NonFiniteLossError(
-                    f"{stage} step {step}: loss is {total} ({ {k: round(v, 4) for k, v in losses.items()} }); "
+                    f"{stage} step {step}: loss is {total} ({detail}); "
                     f"stopped, last good checkpoint kept in {self.out / 'checkpoint.pt'}"
                 )
             dt = time.monotonic() - t0
@@ -432,12 +451,21 @@ class Trainer:
                 }
             )
             if bar is not None:
-                bar.update(min(dt, max(0.0, budget - bar.n)))
-                bar.set_postfix(step=step, loss=f"{total:.3f}")
+                bar.update(min(dt, max(0.0, self.budget_s - bar.n)))
+                bar.set_postfix(stage=stage[:3], step=step, loss=f"{total:.3f}")
             if time.monotonic() - self.last_ckpt > cfg.checkpoint_minutes * 60:
                 self.save()
         if bar is not None:
             bar.close()
+
+    def _agree(self, stage: str) -> str:
+        if self.world == 1:
+            return stage
+        import torch.distributed as dist
+
+        t = torch.tensor([0.0 if stage == "detector" else 1.0], device=self.device)
+        dist.broadcast(t, src=0)
+        return "detector" if t.item() == 0.0 else "refiner"
 
     def _detector_step(self, max_side: int) -> dict[str, float]:
         train_mode(self.detector, backbone_frozen=self.cfg.freeze_backbone)
@@ -479,22 +507,18 @@ class Trainer:
         if not torch.isfinite(loss):
             return {"loss_refiner": float(loss)}
         self.ref_opt.zero_grad(set_to_none=True)
-        self.scaler.scale(loss).backward()
-        self.scaler.unscale_(self.ref_opt)
+        self.ref_scaler.scale(loss).backward()
+        self.ref_scaler.unscale_(self.ref_opt)
         torch.nn.utils.clip_grad_norm_(self.refiner.parameters(), self.cfg.grad_clip)
-        self.scaler.step(self.ref_opt)
-        self.scaler.update()
+        self.ref_scaler.step(self.ref_opt)
+        self.ref_scaler.update()
         return {"loss_refiner": float(loss.detach())}
 
     # -- top level -------------------------------------------------------------------------
 
     def run(self) -> dict[str, Any]:
         self.out.mkdir(parents=True, exist_ok=True)
-        stages = ["detector", "refiner"]
-        for stage in stages[stages.index(self.state["stage"]) :]:
-            self.state["stage"] = stage
-            self._run_stage(stage)
-        self.state["stage"] = "refiner"
+        self._run_interleaved()
         self.save()
         result: dict[str, Any] = {}
         if self.rank == 0:

@@ -22,7 +22,9 @@ def test_run_writes_everything(tiny_run: Path) -> None:
         assert (tiny_run / name).is_file(), name
     with open(tiny_run / "log.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["stage"] for r in rows] == ["detector"] * 2 + ["refiner"] * 2
+    stages = [r["stage"] for r in rows]
+    assert sorted(stages) == ["detector"] * 2 + ["refiner"] * 2
+    assert stages[0] == "detector" and stages[1] == "refiner"  # interleaved
     ckpt = load_checkpoint(tiny_run / "model.pt", architecture="mobilenet_v3_fpn_cpu")
     assert (
         "train" not in ckpt
@@ -38,10 +40,7 @@ def test_resume_continues_steps(tiny_run: Path, strip_set: Path, tmp_path: Path)
     cfg = TrainConfig(
         max_steps=3, batch_size=2, refiner_batch=2, detector=TINY_DETECTOR, inference=TINY_INFERENCE
     )
-    # the first run finished both stages; resuming with a higher step cap trains only the rest
-    ck = load_checkpoint(run / "checkpoint.pt")
-    ck["train"]["stage"] = "detector"
-    save_checkpoint(run / "checkpoint.pt", ck)
+    # the first run stopped at 2 steps per stage; resuming with a cap of 3 trains one more each
     train(strip_set, run, config=cfg, minutes=5, device="cpu", resume=True, progress=False)
     steps = load_checkpoint(run / "checkpoint.pt")["train"]["step"]
     assert steps == {"detector": 3, "refiner": 3}

@@ -1,0 +1,74 @@
+"""Seam segmentation benchmark: AP table and ms/image of the shipped model on a fresh synthetic
+wrist set, what each stage adds, and torchvision's maskrcnn_resnet50_fpn at the same image size.
+
+    python -m bench.run_all --only segment
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import models.seam  # noqa: F401  (OMP_WAIT_POLICY before torch)
+
+BENCH_SEED = 77001  # differs from every training/validation/test seed of train_default
+BENCH_N = 60
+
+
+def _resnet50_ms(width: int, height: int, repeats: int = 3) -> float:
+    import torch
+    from torchvision.models.detection import maskrcnn_resnet50_fpn
+
+    model = maskrcnn_resnet50_fpn(weights=None, weights_backbone=None, num_classes=2).eval()
+    # its own transform would rescale to 800 px; keep the wrist camera's size for a fair number
+    model.transform.min_size = (min(width, height),)
+    model.transform.max_size = max(width, height)
+    x = [torch.rand(3, height, width)]
+    with torch.no_grad():
+        model(x)
+        t0 = time.perf_counter()
+        for _ in range(repeats):
+            model(x)
+    return 1000 * (time.perf_counter() - t0) / repeats
+
+
+def main(out_dir: Path) -> dict[str, Any]:
+    import torch
+
+    from datasets.synthetic.wrist_set import write_wrist_set
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import evaluate_segmenter
+    from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
+
+    torch.set_num_threads(2)
+    data = Path(out_dir) / "segment_data"
+    if not (data / "annotations.json").is_file():
+        write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
+    ds = load_dataset(data)
+    seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
+    full = evaluate_segmenter(seg, ds, out_dir=Path(out_dir) / "segment_eval")
+    rough = evaluate_segmenter(seg, ds, refine=False)
+    one = evaluate_segmenter(seg, ds, passes=1)
+    w, h = ds.samples[0].width, ds.samples[0].height
+    return {
+        "weights": str(DEFAULT_WEIGHTS),
+        "data": {
+            "generator": "datasets.synthetic.wrist_set",
+            "seed": BENCH_SEED,
+            "images": len(ds),
+        },
+        "segm": full["segm"],
+        "mean_iou": full["mean_iou"],
+        "false_positive_images": full["false_positive_images"],
+        "negatives": full["negatives"],
+        "ms_per_image": full["ms_per_image"],
+        "stages": {
+            "detector_only": {"segm": rough["segm"], "ms_per_image": rough["ms_per_image"]},
+            "refine_1_pass": {"segm": one["segm"], "ms_per_image": one["ms_per_image"]},
+            "refine_2_passes": {"segm": full["segm"], "ms_per_image": full["ms_per_image"]},
+        },
+        "torchvision_maskrcnn_resnet50_fpn_ms": _resnet50_ms(w, h),
+        "image_size": [w, h],
+        "threads": torch.get_num_threads(),
+    }

@@ -1,0 +1,185 @@
+"""Reproduce the shipped seam model: ``make train-default`` (= ``python -m models.seam.train_default``).
+
+Steps, each skipped when its output is already complete, so an interrupted run picks up where it
+stopped (training resumes from its checkpoint):
+
+1. synthetic wrist-camera sets from the scene renderer (``datasets.synthetic.wrist_set``):
+   train and val before training, a fresh test set after it (three different seeds);
+2. training with configs/train_seam.yaml for ``--minutes`` (CPU, or the GPU when present);
+3. evaluation on the test set: the full model and, to show what each stage adds, the detector's
+   own masks and a single refinement pass;
+4. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+import shutil
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import models.seam  # noqa: F401  (OMP_WAIT_POLICY before torch)
+
+REPO = Path(__file__).resolve().parents[2]
+WEIGHTS = REPO / "models" / "weights" / "seam.pt"
+MANIFEST = WEIGHTS.with_suffix(".json")
+CONFIG = REPO / "configs" / "train_seam.yaml"
+GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
+
+
+def _complete(path: Path, n: int, seed: int) -> bool:
+    """True when ``path`` holds the set of ``n`` images drawn with ``seed`` (its marker file)."""
+    marker = path / "seampath_set.json"
+    if not (marker.is_file() and (path / "annotations.json").is_file()):
+        return False
+    try:
+        info = json.loads(marker.read_text())
+    except ValueError:
+        return False
+    return info.get("n") == n and info.get("seed") == seed
+
+
+def make_set(path: Path, n: int, seed: int) -> Path:
+    """Render a wrist set unless the same one is already there (so a rerun resumes)."""
+    from app.io_utils import write_json
+    from datasets.synthetic.wrist_set import write_wrist_set
+
+    if not _complete(path, n, seed):
+        if path.exists():
+            shutil.rmtree(path)
+        write_wrist_set(path, n=n, seed=seed)
+        write_json(path / "seampath_set.json", {"n": n, "seed": seed, "generator": GENERATOR})
+    return path
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def stage_table(weights: Path, data: Path, device: str) -> dict[str, Any]:
+    """AP of the detector alone, + one refinement pass, + two (the shipped setting)."""
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import evaluate_segmenter
+    from models.seam.infer import SeamSegmenter
+
+    seg = SeamSegmenter.load(weights, device=device)
+    ds = load_dataset(data)
+    table = {}
+    for name, refine, passes in (("detector_only", False, None), ("refine_1_pass", True, 1)):
+        m = evaluate_segmenter(seg, ds, refine=refine, passes=passes)
+        table[name] = {
+            "segm": m["segm"],
+            "mean_iou": m["mean_iou"],
+            "ms_per_image": m["ms_per_image"],
+        }
+    return table
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--minutes", type=float, default=62.0)
+    parser.add_argument("--train-n", type=int, default=150)
+    parser.add_argument("--train-seed", type=int, default=101)
+    parser.add_argument("--val-n", type=int, default=30)
+    parser.add_argument("--val-seed", type=int, default=202)
+    parser.add_argument("--test-n", type=int, default=60)
+    parser.add_argument("--test-seed", type=int, default=303)
+    parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
+    parser.add_argument("--out", type=Path, default=REPO / "runs" / "seam_default")
+    parser.add_argument("--no-ship", action="store_true", help="do not replace models/weights")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    from app.config import load_config
+    from app.io_utils import atomic_write, write_json
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import evaluate_segmenter
+    from models.seam.infer import SeamSegmenter
+    from models.seam.train import TrainConfig, train
+
+    torch.set_num_threads(2)
+    t0 = time.time()
+    root = args.out / "data"
+    data = {
+        "train": make_set(root / "train", args.train_n, args.train_seed),
+        "val": make_set(root / "val", args.val_n, args.val_seed),
+    }
+    run = args.out / "run"
+    command = "python -m models.seam.train_default " + " ".join(
+        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k not in ("out", "no_ship")
+    )
+    if not ((run / "model.pt").is_file() and (run / "metrics.json").is_file()):
+        train(
+            data["train"],
+            run,
+            val=data["val"],
+            config=load_config(CONFIG, TrainConfig),
+            minutes=args.minutes,
+            device=args.device,
+            resume=(run / "checkpoint.pt").is_file(),
+            command=command,
+        )
+    data["test"] = make_set(root / "test", args.test_n, args.test_seed)
+    val_metrics = json.loads((run / "metrics.json").read_text())
+    seg = SeamSegmenter.load(run / "model.pt", device=args.device)
+    test = evaluate_segmenter(seg, load_dataset(data["test"]), out_dir=args.out / "test_eval")
+    stages = stage_table(run / "model.pt", data["test"], args.device)
+    stages["refine_2_passes"] = {k: test[k] for k in ("segm", "mean_iou", "ms_per_image")}
+    manifest = {
+        "file": "seam.pt",
+        "architecture": val_metrics["train"]["architecture"],
+        "command": command,
+        "config": str(CONFIG.relative_to(REPO)),
+        "data": {
+            "generator": GENERATOR,
+            "generator_sha256": sha256(REPO / "datasets" / "synthetic" / "wrist_set.py"),
+            "train": {"images": args.train_n, "seed": args.train_seed},
+            "val": {"images": args.val_n, "seed": args.val_seed},
+            "test": {"images": args.test_n, "seed": args.test_seed},
+        },
+        "minutes": args.minutes,
+        "device": val_metrics["train"]["device"],
+        "steps": val_metrics["train"]["steps"],
+        "metrics": {
+            "test": {
+                k: test[k]
+                for k in (
+                    "images",
+                    "segm",
+                    "mean_iou",
+                    "false_positive_images",
+                    "negatives",
+                    "missed_seams",
+                    "ms_per_image",
+                )
+            },
+            "val": {
+                k: val_metrics[k] for k in ("images", "segm", "mean_iou", "false_positive_images")
+            },
+            "stages_on_test": stages,
+        },
+        "score_threshold": seg.score_threshold,
+        "wall_minutes_total": round((time.time() - t0) / 60, 1),
+    }
+    if not args.no_ship:
+        src = run / "model.pt"
+        atomic_write(WEIGHTS, lambda tmp: shutil.copyfile(src, tmp))
+        manifest["sha256"] = sha256(WEIGHTS)
+        manifest["bytes"] = WEIGHTS.stat().st_size
+        write_json(MANIFEST, manifest)
+    write_json(args.out / "manifest.json", manifest)
+    print(json.dumps(manifest["metrics"]["test"], indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
