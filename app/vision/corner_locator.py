@@ -722,6 +722,8 @@ class _EdgeFit:
     inlier_fraction: float
     matched: bool  # the chosen step has top-face colour inside it
     shift_px: float  # where the chosen step lies from the coarse edge (+ inward)
+    top_colour: Array  # median colour of the top face beside this edge (BGR)
+    contrast: float  # |top colour - colour outside the edge|
 
 
 def _cross_profiles(
@@ -841,7 +843,9 @@ def _refine_edge(
     band_px = float(np.median(band_m * 1e3 * scale))
     offsets = np.arange(-10.0, 24.0 + 1e-9, 0.5)
     prof = np.median(_cross_profiles(bgr_f, uv, nrm, offsets), axis=0).astype(np.float64)
-    ref_s = _cross_profiles(bgr_f, uv_mid, nrm, np.arange(-3.0, 3.01, 1.0)).reshape(-1, 3)
+    # top-face colour: a band around 0.25-0.45 of the width inside (a groove is narrower)
+    ref_off = np.arange(-0.1 * width_m, 0.1 * width_m + 1e-9, 0.02 * width_m) * 1e3
+    ref_s = _cross_profiles(bgr_f, uv_mid, nrm, ref_off * float(np.median(scale))).reshape(-1, 3)
     ref = np.median(ref_s, axis=0).astype(np.float64)
     shift, outside, matched = _choose_step(prof, offsets, ref, band_px)
     cdir = ref - outside
@@ -865,7 +869,7 @@ def _refine_edge(
         uv = camera.distort_pixels(foot)
         lo, hi = -1.5, 1.5
     assert line is not None
-    return _EdgeFit(line, und[inl], frac, matched, shift)
+    return _EdgeFit(line, und[inl], frac, matched, shift, ref, float(np.linalg.norm(ref - outside)))
 
 
 @dataclass
@@ -898,6 +902,10 @@ def _refine_hypothesis(
         if fit is None:
             return None
         fits.append(fit)
+    # one top face: both members must show the same colour beside their edges
+    differ = float(np.linalg.norm(fits[0].top_colour - fits[1].top_colour))
+    if differ > max(0.5 * max(fits[0].contrast, fits[1].contrast), 15.0):
+        return None
     v_und = intersect(fits[0].line, fits[1].line)
     if v_und is None:
         return None
