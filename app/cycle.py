@@ -62,8 +62,18 @@ class CycleSettings:
     max_direction_error_rad: float = 0.35  # seam from the wrist vs. from the fixed camera
     max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
     min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
+    residual_fraction: float = 0.25  # after a pass, pieces shorter than this x miter are leftovers
     approach_joint_speed: float = 1.0  # rad/s
     approach_joint_accel: float = 1.4  # rad/s^2
+
+
+@dataclass(frozen=True)
+class ExecutedPass:
+    """Tool-tip points (N, 3, base frame) of one pass. ``kind``: "seam" follows a seam's
+    centerline; "residual" goes over leftover flash and need not follow the seam."""
+
+    kind: str
+    points: NDArray[np.float64]
 
 
 @dataclass
@@ -128,7 +138,7 @@ class Station(Protocol):
         """Called after each cleaning pass; returns the tool-tip points that cut (base frame)."""
         ...
 
-    def truth(self, task: CornerTask, executed: list[NDArray[np.float64]]) -> dict[str, Any]: ...
+    def truth(self, task: CornerTask, executed: list[ExecutedPass]) -> dict[str, Any]: ...
 
 
 class Reporter(Protocol):
@@ -181,7 +191,7 @@ class CleaningCycle:
     def run_corner(self, task: CornerTask) -> CornerRecord:
         record = CornerRecord(task)
         start = self.clock()
-        executed: list[NDArray[np.float64]] = []
+        executed: list[ExecutedPass] = []
         phase = Phase.LOCATE
         context: dict[str, Any] = {}
         try:
@@ -219,7 +229,7 @@ class CleaningCycle:
         task: CornerTask,
         record: CornerRecord,
         ctx: dict[str, Any],
-        executed: list[NDArray[np.float64]],
+        executed: list[ExecutedPass],
     ) -> Phase:
         if phase is Phase.LOCATE:
             return self._locate(task, record, ctx)
@@ -235,7 +245,8 @@ class CleaningCycle:
         if phase is Phase.CLEAN:
             self._clean(ctx["toolpath"])
             record.passes += 1
-            executed.append(self.station.after_pass(task, ctx["toolpath"]))
+            points = self.station.after_pass(task, ctx["toolpath"])
+            executed.append(ExecutedPass("residual" if ctx.get("residual") else "seam", points))
             self._move_to_view(ctx["view_tcp_pose"])
             return Phase.INSPECT
         raise AssertionError(f"no step for {phase}")
@@ -336,6 +347,13 @@ class CleaningCycle:
             points = residual_pass(on_plane, ctx["direction"], self.settings.min_residual_pass_m)
             centerline_px = camera.project(transform_points(invert(base_from_camera), points))
             inspection["residual"] = True
+            ctx["residual"] = True
+        else:
+            # A piece much shorter than the miter is leftover flash the tool's edge missed, not
+            # the seam: its pass aims at the piece and is not scored as seam following.
+            length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+            miter = task.profile_width_m * np.sqrt(2.0)
+            ctx["residual"] = record.passes > 0 and length < self.settings.residual_fraction * miter
         if self.reporter:
             name = self.reporter.wrist_overlay(
                 record, frame.image, best, centerline_px, record.passes

@@ -66,17 +66,21 @@ class SimWorld:
         """Remove flash along the executed tool-tip polyline; returns the area removed (m^2)."""
         return self.current_scene().remove_flash(tool_tip_points_base, self.tool_radius_m)
 
-    def truth(self, corner_index: int, executed: list[Array]) -> dict[str, Any]:
-        """What only the simulator knows: flash left, and how far the cut was from the seam."""
+    def truth(self, corner_index: int, executed: list[Any]) -> dict[str, Any]:
+        """What only the simulator knows: flash left, and how far the cut was from the seam.
+
+        ``path_rms_error_mm`` is over the passes that followed a seam centerline; passes over
+        leftover specks aim at the specks, not the seam, and are counted apart."""
         truth = self.current_scene().corner_truth(corner_index)
         out: dict[str, Any] = {
             "residual_flash_mm2": round(truth.flash_area_m2 * 1e6, 3),
             "clean": not truth.flash_present,
+            "residual_passes": sum(p.kind == "residual" for p in executed),
         }
-        if executed:
-            out["path_rms_error_mm"] = round(
-                path_rms_error(executed, truth.seam_centerline_base) * 1e3, 4
-            )
+        seam = [p.points for p in executed if p.kind == "seam" and len(p.points)]
+        if seam:
+            rms = path_rms_error(seam, truth.seam_centerline_base)
+            out["path_rms_error_mm"] = round(rms * 1e3, 4) if np.isfinite(rms) else None
         return out
 
 

@@ -16,7 +16,7 @@ from app.cameras.camera import Camera
 from app.cameras.opencv_camera import OpenCVCamera
 from app.cameras.replay import ReplayCamera
 from app.cameras.sim import SimCamera
-from app.cycle import CornerTask, CycleSettings
+from app.cycle import CornerTask, CycleSettings, ExecutedPass
 from app.errors import InputError
 from app.station_config import (
     CameraConfig,
@@ -153,7 +153,23 @@ class Station:
         self._pass_mark = log.mark() if log is not None else 0
 
     def plan_cleaning(self, centerline_base: Array, task: CornerTask) -> Any:
-        return _temporary_plan(centerline_base, self.config.cleaning)
+        from app.planning.config import PlannerConfig
+        from app.planning.planner import plan
+
+        c = self.config.cleaning
+        config = PlannerConfig(
+            spacing_m=c.spacing_m,
+            lead_in_m=c.lead_in_m,
+            lead_out_m=c.lead_out_m,
+            lead_angle_rad=float(np.deg2rad(c.lead_angle_deg)),
+            tilt_angle_rad=float(np.deg2rad(c.tilt_angle_deg)),
+            pass_depths_m=tuple(c.pass_depths_m),
+            speed_mps=c.speed_m_s,
+            accel_mps2=c.accel_m_s2,
+            approach_height_m=c.approach_height_m,
+        )
+        # The top face is flat and level: its normal is the base z axis.
+        return plan(centerline_base, (0.0, 0.0, 1.0), config)
 
     def after_pass(self, task: CornerTask, toolpath: Any) -> Array:
         """Tool-tip points that cut during the pass. On the sim station they come from the
@@ -169,7 +185,7 @@ class Station:
             self.world.cut(tip)
         return tip
 
-    def truth(self, task: CornerTask, executed: list[Array]) -> dict[str, Any]:
+    def truth(self, task: CornerTask, executed: list[ExecutedPass]) -> dict[str, Any]:
         if self.world is None:
             return {}
         return self.world.truth(task.corner_index, executed)
@@ -202,29 +218,3 @@ def _locator(image: NDArray[np.uint8], camera: CameraModel, plane_z: float) -> A
     from app.vision.corner_locator import locate_corner
 
     return locate_corner(image, camera, plane_z)
-
-
-def _temporary_plan(points: Array, c: Any) -> Any:  # TEMPORARY until app.planning lands
-    from app.planning.toolpath import Toolpath
-
-    d = points[-1] - points[0]
-    d /= np.linalg.norm(d)
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    s = np.concatenate([[0], np.cumsum(seg)])
-    n = max(2, int(s[-1] / c.spacing_m) + 1)
-    t = np.linspace(0, s[-1], n)
-    p = np.column_stack([np.interp(t, s, points[:, k]) for k in range(3)])
-    p = np.vstack([p[0] - d * c.lead_in_m, p, p[-1] + d * c.lead_out_m])
-    up = np.array([0, 0, c.approach_height_m])
-    p = np.vstack([p[0] + up, p, p[-1] + up])
-    rot = np.tile([np.pi, 0.0, 0.0], (len(p), 1))
-    on = np.ones(len(p), bool)
-    on[0] = on[1] = on[-1] = False
-    return Toolpath(
-        poses=np.column_stack([p, rot]),
-        speeds=c.speed_m_s,
-        accelerations=c.accel_m_s2,
-        blend_radii=0.0,
-        tool_on=on,
-        pass_index=0,
-    )

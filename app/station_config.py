@@ -79,8 +79,8 @@ class CleaningConfig(Config):
     spacing_m: float = Field(0.002, gt=0)
     lead_in_m: float = Field(0.006, ge=0)
     lead_out_m: float = Field(0.006, ge=0)
-    # Tool tip height above the top face during the cut: 0 shaves the flash off flush.
-    depth_offsets_m: list[float] = Field(default_factory=lambda: [0.0])
+    # One pass per depth below the top face (m): [0.0] shaves the flash off flush.
+    pass_depths_m: list[float] = Field(default_factory=lambda: [0.0], min_length=1)
     approach_height_m: float = Field(0.03, gt=0)
     lead_angle_deg: float = 0.0
     tilt_angle_deg: float = 0.0

@@ -26,7 +26,7 @@ cleaning:
   spacing_m: 0.002
   lead_in_m: 0.006
   lead_out_m: 0.006
-  depth_offsets_m: [0.0]
+  pass_depths_m: [0.0]
 sim:
   frames: 20
   seed: 7

@@ -110,7 +110,7 @@ class ScriptedStation:
         )
 
     def after_pass(self, task, toolpath):
-        return toolpath.positions
+        return toolpath.positions[toolpath.tool_on]
 
     def truth(self, task, executed):
         return {}
