@@ -169,8 +169,10 @@ def _rendered(out_dir: Path, stations: int) -> dict[str, Any]:
     X = load_camera(folder / "wrist.yaml").flange_from_camera
     assert code == 0 and X is not None
     deg, m = transform_error(X, station.flange_from_camera)
+    chain = _chain_error(station, X, robot, 8)
     return {
         "stations": stations,
+        "table_point_error_mm": chain,
         "image_noise_grey": 2.0,
         "rotation_error_deg": deg,
         "translation_error_mm": 1000 * m,
@@ -178,6 +180,32 @@ def _rendered(out_dir: Path, stations: int) -> dict[str, Any]:
         "spread_between_methods": report["spread_between_methods"],
         "capture_s": capture_s,
         "solve_s": solve_s,
+    }
+
+
+def _chain_error(station: Any, flange_from_camera: Any, robot: Any, views: int) -> dict[str, float]:
+    """What the calibration is for: board corners seen from new wrist poses, back-projected
+    through the reported flange pose and the calibrated X onto the table, against the truth."""
+    from calibration.boards import detect_chessboard
+    from calibration.camera import back_project_to_plane
+    from calibration.handeye import pose_list
+    from calibration.se3 import transform_points
+
+    truth = transform_points(station.base_from_board, station.board.object_points())
+    errors = []
+    for T in station.targets(views):
+        robot.move_linear(pose_list(T))
+        corners = detect_chessboard(station.render(robot.true_base_from_flange), station.board)
+        if corners is None:
+            continue
+        reported = robot.state().base_from_flange
+        points = back_project_to_plane(station.camera, corners, reported @ flange_from_camera, 0.0)
+        errors.append(np.linalg.norm(points - truth, axis=1))
+    e = 1000 * np.concatenate(errors)
+    return {
+        "rms": float(np.sqrt(np.mean(e**2))),
+        "p95": float(np.percentile(e, 95)),
+        "max": float(e.max()),
     }
 
 

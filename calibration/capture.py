@@ -336,7 +336,10 @@ def default_station(seed: int = 0, image_noise: float = 2.0) -> SimCalibrationSt
         flange_from_camera=flange_from_camera,
     )
     # Face up: the board's z (into the board) points down into the table.
-    base_from_board = make_transform(rotvec_to_matrix([np.pi, 0.0, 0.3]), [0.45, -0.10, 0.0])
+    # (Rz(0.3) @ Rx(pi): turned 0.3 rad on the table, flat on z = 0.)
+    base_from_board = make_transform(
+        rotvec_to_matrix([0.0, 0.0, 0.3]) @ rotvec_to_matrix([np.pi, 0.0, 0.0]), [0.45, -0.10, 0.0]
+    )
     return SimCalibrationStation(
         camera, Chessboard(9, 6, 0.02), base_from_board, image_noise, seed=seed
     )
