@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "path": "bench.bench_path",
     "segment": "bench.bench_segment",
     "robot": "bench.bench_robot",
+    "station": "bench.bench_station",
     "calibration": "bench.bench_calibration",
     "bead": "bench.bench_bead",
 }
