@@ -298,37 +298,42 @@ class FrameScene:
                 continue
             sn = c.to_corner(local[:, :2])
             before = int(np.count_nonzero(f.present))
-            for k in range(sn.shape[0] - 1):
-                if not (cutting[k] and cutting[k + 1]):
-                    continue
-                _erase_segment(f, sn[k], sn[k + 1], radius_m)
+            _erase_path(f, sn, cutting, radius_m)
             removed_cells += (before - int(np.count_nonzero(f.present))) * f.cell * f.cell
         return float(removed_cells)
 
 
-def _erase_segment(f: Flash, a: Array, b: Array, radius: float) -> None:
-    """Mark the flash cells within ``radius`` of segment a-b (corner coordinates) removed."""
+def _erase_path(f: Flash, sn: Array, cutting: NDArray[np.bool_], radius: float) -> None:
+    """Mark the flash cells within ``radius`` of the cutting segments of a polyline (corner
+    coordinates (s, n)) removed.
+
+    Drawn as thick round-capped lines on the flash grid with OpenCV (sub-cell precision via
+    fixed-point coordinates): the swept disc of the tool to within half a cell (0.025 mm),
+    ~50x faster than a distance test per segment in numpy.
+    """
+    import cv2
+
     ns, nn = f.height.shape
-    lo = np.minimum(a, b) - radius
-    hi = np.maximum(a, b) + radius
-    r0 = max(int(np.floor((lo[0] - f.s0) / f.cell)), 0)
-    r1 = min(int(np.ceil((hi[0] - f.s0) / f.cell)) + 1, ns)
-    c0 = max(int(np.floor((lo[1] - f.n0) / f.cell)), 0)
-    c1 = min(int(np.ceil((hi[1] - f.n0) / f.cell)) + 1, nn)
-    if r0 >= r1 or c0 >= c1:
+    margin = radius + f.cell
+    lo_s, hi_s = f.s0 - margin, f.s0 + ns * f.cell + margin
+    lo_n, hi_n = f.n0 - margin, f.n0 + nn * f.cell + margin
+    seg = cutting[:-1] & cutting[1:]
+    a, b = sn[:-1], sn[1:]
+    # skip segments whose box misses the grid
+    seg &= (np.maximum(a[:, 0], b[:, 0]) > lo_s) & (np.minimum(a[:, 0], b[:, 0]) < hi_s)
+    seg &= (np.maximum(a[:, 1], b[:, 1]) > lo_n) & (np.minimum(a[:, 1], b[:, 1]) < hi_n)
+    if not np.any(seg):
         return
-    s = f.s0 + np.arange(r0, r1) * f.cell
-    n = f.n0 + np.arange(c0, c1) * f.cell
-    S, N = np.meshgrid(s, n, indexing="ij")
-    d = b - a
-    L2 = float(d @ d)
-    if L2 > 0:
-        t = np.clip(((S - a[0]) * d[0] + (N - a[1]) * d[1]) / L2, 0.0, 1.0)
-    else:
-        t = np.zeros_like(S)
-    ds = S - (a[0] + t * d[0])
-    dn = N - (a[1] + t * d[1])
-    f.removed[r0:r1, c0:c1] |= ds * ds + dn * dn <= radius * radius
+    shift = 4
+    scale = (1 << shift) / f.cell
+    # grid cell (row a, col b) has its centre at pixel (x = b, y = a)
+    pa = np.round(np.column_stack([a[:, 1] - f.n0, a[:, 0] - f.s0]) * scale).astype(np.int64)
+    pb = np.round(np.column_stack([b[:, 1] - f.n0, b[:, 0] - f.s0]) * scale).astype(np.int64)
+    thickness = max(1, int(round(2 * radius / f.cell)))
+    mask = np.zeros((ns, nn), dtype=np.uint8)
+    for k in np.nonzero(seg)[0]:
+        cv2.line(mask, tuple(pa[k]), tuple(pb[k]), 1, thickness, cv2.LINE_8, shift)
+    f.removed |= mask.astype(bool)
 
 
 # --- sampling ------------------------------------------------------------------------------

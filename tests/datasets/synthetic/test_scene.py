@@ -4,10 +4,16 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from datasets.synthetic.scene import STATION_TARGET_XY, TARGET_SQUARE_M, sample_scene
+from datasets.synthetic.scene import (
+    STATION_TARGET_XY,
+    TARGET_SQUARE_M,
+    _erase_path,
+    make_flash,
+    sample_scene,
+)
 
 
 @pytest.fixture(scope="module")
@@ -86,3 +92,43 @@ def test_determinism_by_seed() -> None:
 def test_unknown_range_is_rejected() -> None:
     with pytest.raises(TypeError, match="profile_widht"):
         sample_scene(np.random.default_rng(0), profile_widht=(0.07, 0.08))
+
+
+def test_golden_scene_seed_0() -> None:
+    """Pins the sampler: a change here changes every data set made from these seeds (update the
+    numbers deliberately, and say so, when the scene model changes)."""
+    s = sample_scene(np.random.default_rng(0))
+    t = s.corner_truth(s.target_corner)
+    assert (s.colour, s.target_corner, s.table.style) == ("anthracite", 2, "cluttered")
+    assert s.profile_width == pytest.approx(0.06245841143617168, abs=1e-12)
+    assert s.profile_height == pytest.approx(0.07912561003001682, abs=1e-12)
+    assert t.outer_vertex_base == pytest.approx(
+        [0.5544173817090645, 0.07580485298916773, 0.07912561003001682], abs=1e-12
+    )
+    assert t.seam_direction_base == pytest.approx([0.7335074735095, -0.6796813858755515])
+    assert s.flash_area_m2(0) == pytest.approx(0.00026984, rel=1e-6)
+
+
+@settings(max_examples=40)
+@given(
+    st.floats(-0.004, 0.03),
+    st.floats(-0.004, 0.004),
+    st.floats(-0.004, 0.03),
+    st.floats(-0.004, 0.004),
+    st.floats(0.0005, 0.005),
+)
+def test_erase_path_matches_the_swept_disc(s0: float, n0: float, s1: float, n1: float, r: float):
+    """Cells erased by the drawn line agree with an exact point-to-segment distance test
+    except within a cell of the swept disc's boundary."""
+    f = make_flash(np.random.default_rng(1), 0.03)
+    _erase_path(f, np.array([[s0, n0], [s1, n1]]), np.array([True, True]), r)
+    rows, cols = f.height.shape
+    S = f.s0 + np.arange(rows)[:, None] * f.cell
+    N = f.n0 + np.arange(cols)[None, :] * f.cell
+    a, b = np.array([s0, n0]), np.array([s1, n1])
+    d = b - a
+    L2 = max(float(d @ d), 1e-18)
+    t = np.clip(((S - a[0]) * d[0] + (N - a[1]) * d[1]) / L2, 0, 1)
+    dist = np.hypot(S - a[0] - t * d[0], N - a[1] - t * d[1])
+    assert np.all(f.removed[dist < r - 1.5 * f.cell])
+    assert not np.any(f.removed[dist > r + 1.5 * f.cell])
