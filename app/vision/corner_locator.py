@@ -762,6 +762,13 @@ def _choose_step(
     cand = np.flatnonzero(peak & (d > floor))
     if cand.size == 0:
         return 0.0, profile[0], False
+    # one blurred edge can show two maxima; keep the strongest within 3 px
+    order = cand[np.argsort(-d[cand])]
+    kept: list[int] = []
+    for j in order:
+        if all(abs(pos[j] - pos[q]) >= 3.0 for q in kept):
+            kept.append(int(j))
+    cand = np.array(sorted(kept))
 
     def colour(lo: float, hi: float) -> Array:
         m = (offsets >= lo) & (offsets <= hi)
