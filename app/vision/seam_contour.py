@@ -15,7 +15,6 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
-from skimage.measure import find_contours  # imported here, not per call: `ms` is the work
 
 from app.errors import InputError
 
@@ -141,6 +140,46 @@ class Outline:
     on_border: NDArray[np.bool_]
 
 
+_STEPS = np.arange(-1.0, 2.0001, 0.25, dtype=np.float32)  # search along the normal (px)
+
+
+def _level_outline(crop: NDArray[np.uint8], field: NDArray[np.float32]) -> Array:
+    """Points on the 0.5 level of ``field`` (crop coordinates), one per boundary pixel.
+
+    The same curve marching squares would trace, found faster: the blob's boundary pixels
+    come from cv2.findContours (pixel centres, in order); from each, the field is sampled
+    along the outline's outward normal (bilinear) and the 0.5 crossing interpolated.
+    """
+    contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise InputError("mask: no outline found in the seam component")
+    c = max(contours, key=len).reshape(-1, 2).astype(np.float64)
+    if len(c) < 3:
+        raise InputError("mask: the seam component is too small to have an outline")
+    area = 0.5 * np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1])
+    if area < 0:
+        c = c[::-1]
+    # tangent over +-2 pixels smooths the staircase; outward normal for this orientation
+    t = np.roll(c, -2, axis=0) - np.roll(c, 2, axis=0)
+    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-9)
+    normal = np.stack([t[:, 1], -t[:, 0]], axis=1)
+    map_x = (c[:, 0:1] + normal[:, 0:1] * _STEPS).astype(np.float32)
+    map_y = (c[:, 1:2] + normal[:, 1:2] * _STEPS).astype(np.float32)
+    f = cv2.remap(field, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+    above = f >= 0.5
+    # first step, going outwards, where the field falls below 0.5
+    cross = above[:, :-1] & ~above[:, 1:]
+    has = cross.any(axis=1)
+    j = np.argmax(cross, axis=1)
+    rows = np.arange(len(c))
+    f0, f1 = f[rows, j], f[rows, j + 1]
+    frac = np.where(has, (f0 - 0.5) / np.maximum(f0 - f1, 1e-6), 0.0)
+    step = float(_STEPS[1] - _STEPS[0])
+    offset = np.where(has, _STEPS[j] + frac * step, 0.5)
+    out: Array = c + normal * offset[:, None]
+    return out
+
+
 def outline(
     crop: NDArray[np.uint8],
     origin: tuple[int, int],
@@ -168,17 +207,7 @@ def outline(
     field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
     # Outside the image the field is 0; the 0.5 level then crosses halfway between the last
     # image pixel and the first outside one: exactly the image edge.
-    contours = find_contours(field, 0.5)
-    if not contours:
-        raise InputError("mask: no outline found in the seam component")
-    rc = max(contours, key=len)
-    pts = np.stack([rc[:, 1] + x0, rc[:, 0] + y0], axis=1)
-    if np.allclose(pts[0], pts[-1]):
-        pts = pts[:-1]
-    # counter-clockwise in (u, v) with v down means negative shoelace area; make it consistent
-    area = 0.5 * np.sum(pts[:, 0] * np.roll(pts[:, 1], -1) - np.roll(pts[:, 0], -1) * pts[:, 1])
-    if area < 0:
-        pts = pts[::-1]
+    pts = _level_outline(crop, field) + np.array([x0, y0], dtype=np.float64)
     # Where the cut meets the strip's edges the smoothing rounds the corner, so the outline
     # leaves the edge line gradually: count a point as "on the border" within a pixel of it.
     near = 1.0

@@ -345,8 +345,12 @@ def _extend_straight(line: Array, length: float, spacing: float) -> Array:
     return np.concatenate([head, line, tail])
 
 
-def strip_centerline(ol: Outline, opts: PathOptions) -> _Strip:
-    """Centerline of one strip-shaped outline, tip to tip."""
+def strip_centerline(ol: Outline, opts: PathOptions, rough: bool = False) -> _Strip:
+    """Centerline of one strip-shaped outline, tip to tip.
+
+    ``rough``: stop after the first (arc-length paired) estimate, which is enough to decide
+    how the pieces of a broken seam join up.
+    """
     h = opts.spacing_px
     first, second, label = _sides(ol)
     count = max(8, int(round(max(arc_length(first)[-1], arc_length(second)[-1]) / h)))
@@ -360,9 +364,13 @@ def strip_centerline(ol: Outline, opts: PathOptions) -> _Strip:
     # The first spine is poor near the ends (there one side takes in the end cap): cut it
     # back by about a width, and let each round extend it straight again so that the cross-
     # strip pairing decides how far the two sides run parallel.
-    w_est = float(np.median(np.abs(resample(first, count=count) - resample(second, count=count))))
+    pair_gap = resample(first, count=count) - resample(second, count=count)
+    w_est = float(np.median(np.linalg.norm(pair_gap, axis=1)))
     w_est = max(w_est, 3.0)
     spine = _trim(spine, w_est)
+    if rough:
+        line, tips = _extend_to_outline(spine, ol, w_est)
+        return _Strip(centerline=resample(line, h), width=w_est, tips=tips)
     width = np.array([w_est])
     for _ in range(opts.iterations):
         grown = _extend_straight(resample(spine, h), 1.5 * float(np.median(width)) + 2.0, h)
@@ -375,54 +383,66 @@ def strip_centerline(ol: Outline, opts: PathOptions) -> _Strip:
 # --- several pieces ------------------------------------------------------------------------
 
 
-def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int]:
+def _point_back(line: Array, dist: float, from_end: bool) -> tuple[Array, int]:
+    """The point ``dist`` along the line from one end, and its index."""
+    s = arc_length(line)
+    if from_end:
+        i = int(np.searchsorted(s, s[-1] - dist))
+        i = min(max(i, 0), len(line) - 1)
+    else:
+        i = int(np.searchsorted(s, dist))
+        i = min(i, len(line) - 1)
+    return line[i], i
+
+
+def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int, list[tuple[Array, Array]]]:
     """Join the first (main) piece with pieces that continue it across short breaks.
 
-    A piece continues the line when its near end is within ``join_gap_px`` of one of the
-    line's ends and the piece as a whole lies ahead of that end, along its tangent (its
-    middle within ``join_angle_deg`` of the tangent). A short piece's own end tangent is
-    not trusted: a piece two widths long has poorly defined sides.
+    Ends are judged a width back from the tip: at a break the last pixels of a centerline
+    hook (the break's edge is rarely square to the strip), and a short piece's sides are
+    poorly defined. A piece continues the line when its near end is within ``join_gap_px``
+    of an end of the line and its middle lies ahead of that end, within ``join_angle_deg``
+    of the line's direction there. Returns the joined line, the piece count, and the bridges
+    (pairs of points a width inside the pieces on either side of each gap).
     """
+    w = max(pieces[0].width, 4.0)
     line = pieces[0].centerline
     rest = list(pieces[1:])
-    joined = 1
+    bridges: list[tuple[Array, Array]] = []
     cos_max = float(np.cos(np.deg2rad(opts.join_angle_deg)))
-    # the line's direction at an end, over a couple of widths: the last few pixels at a
-    # break can hook (the break's edge is rarely square to the strip)
-    look_px = max(20.0, 2.0 * pieces[0].width)
-    look = min(len(line) - 1, int(look_px / opts.spacing_px))
     while rest:
-        best: tuple[float, int, Array] | None = None
+        best: tuple[float, int, Array, tuple[Array, Array]] | None = None
         for idx, other in enumerate(rest):
             middle = other.centerline[len(other.centerline) // 2]
             for at_end in (False, True):
-                end = line[-1] if at_end else line[0]
-                out_dir = end - (line[-1 - look] if at_end else line[look])
+                anchor, ia = _point_back(line, w, at_end)
+                back, _ = _point_back(line, 3 * w, at_end)
+                out_dir = anchor - back
                 out_dir /= max(float(np.linalg.norm(out_dir)), 1e-12)
+                tip = line[-1] if at_end else line[0]
                 cand = other.centerline
-                if np.linalg.norm(cand[-1] - end) < np.linalg.norm(cand[0] - end):
+                if np.linalg.norm(cand[-1] - tip) < np.linalg.norm(cand[0] - tip):
                     cand = cand[::-1]
-                dist = float(np.linalg.norm(cand[0] - end))
-                ahead = middle - end
+                dist = float(np.linalg.norm(cand[0] - tip))
+                ahead = middle - anchor
                 reach = float(np.linalg.norm(ahead))
                 if dist > opts.join_gap_px or reach < 1e-9:
                     continue
                 if float(np.dot(ahead / reach, out_dir)) < cos_max:
                     continue
                 if best is None or dist < best[0]:
-                    merged = (
-                        np.concatenate([line, cand])
-                        if at_end
-                        else np.concatenate([cand[::-1], line])
-                    )
-                    best = (dist, idx, merged)
+                    c_anchor, ic = _point_back(cand, min(w, arc_length(cand)[-1] / 3), False)
+                    if at_end:
+                        merged = np.concatenate([line[: ia + 1], cand[ic:]])
+                    else:
+                        merged = np.concatenate([cand[ic:][::-1], line[ia:]])
+                    best = (dist, idx, merged, (anchor, c_anchor))
         if best is None:
             break
         line = best[2]
         rest.pop(best[1])
-        joined += 1
-        look = min(len(line) - 1, int(look_px / opts.spacing_px))
-    return resample(line, opts.spacing_px), joined
+        bridges.append(best[3])
+    return resample(line, opts.spacing_px), 1 + len(bridges), bridges
 
 
 def centerline_from_mask(
@@ -458,32 +478,45 @@ def centerline_from_mask(
             f"elongation >= {opts.min_elongation})"
         )
     seams.sort(key=lambda c: c.blob.area_px, reverse=True)
-    strips: list[_Strip] = []
-    holes_total = 0
-    used: list[Component] = []
-    for comp in seams:
-        ol = outline(comp.crop, comp.origin, size, opts.outline_sigma_px)
-        try:
-            strip = strip_centerline(ol, opts)
-        except NothingFoundError:
-            if not strips:
-                raise
-            ignored.append(comp.blob.summary("not a strip"))
-            continue
-        strips.append(strip)
-        used.append(comp)
-        holes_total += comp.holes
-    line, pieces = _join(strips, opts) if len(strips) > 1 else (strips[0].centerline, 1)
-    # pieces not joined to the main one are other seams or clutter: report them
-    joined: list[Component] = [used[0]]
-    for comp, st in zip(used[1:], strips[1:], strict=True):
-        if np.min(_distances(st.centerline[::5], line)) > 1.0:
-            ignored.append(comp.blob.summary("another elongated blob, not in line with the seam"))
+    outlines = [outline(c.crop, c.origin, size, opts.outline_sigma_px) for c in seams]
+    if len(seams) == 1:
+        main = strip_centerline(outlines[0], opts)
+        line, width, joined = main.centerline, main.width, [seams[0]]
+    else:
+        # Several elongated blobs: a broken seam, or a seam and clutter. Decide on rough
+        # centerlines which continue the largest; measure the result once, bridged.
+        strips: list[_Strip] = []
+        used: list[Component] = []
+        for comp, ol in zip(seams, outlines, strict=True):
+            try:
+                strips.append(strip_centerline(ol, opts, rough=True))
+            except NothingFoundError:
+                if not strips:
+                    raise
+                ignored.append(comp.blob.summary("not a strip"))
+                continue
+            used.append(comp)
+        rough_line, _, bridges = _join(strips, opts)
+        joined = [used[0]]
+        for comp, st in zip(used[1:], strips[1:], strict=True):
+            if np.min(_distances(st.centerline[::5], rough_line)) > 1.0:
+                ignored.append(
+                    comp.blob.summary("another elongated blob, not in line with the seam")
+                )
+            else:
+                joined.append(comp)
+        width = float(np.median([st.width for st in strips[: len(joined)]]))
+        bridged = None
+        if len(joined) > 1:
+            bridged = _bridged_centerline(joined, bridges, width, size, opts)
+        if bridged is None:  # one piece, or the bridges did not make one strip
+            joined = [used[0]]
+            main = strip_centerline(outlines[seams.index(used[0])], opts)
+            line, width = main.centerline, main.width
         else:
-            joined.append(comp)
-    width = float(np.median([s.width for s in strips[:pieces]]))
-    if len(joined) > 1:
-        line = _bridged_centerline(joined, line, width, size, opts)
+            line, width = bridged
+    pieces = len(joined)
+    holes_total = sum(c.holes for c in joined)
     if line[0, 1] > line[-1, 1] or (line[0, 1] == line[-1, 1] and line[0, 0] > line[-1, 0]):
         line = line[::-1].copy()
     length = float(arc_length(line)[-1])
@@ -505,17 +538,22 @@ def centerline_from_mask(
 
 
 def _bridged_centerline(
-    joined: list[Component], line: Array, width: float, size: tuple[int, int], opts: PathOptions
-) -> Array:
+    joined: list[Component],
+    bridges: list[tuple[Array, Array]],
+    width: float,
+    size: tuple[int, int],
+    opts: PathOptions,
+) -> tuple[Array, float] | None:
     """Centerline of a broken seam as one strip: the pieces with their gaps bridged.
 
-    Each piece alone is poor near its broken ends (a short piece has no clear sides), so the
-    gaps are closed by a strip of the seam's width along the joined line, and the whole is
-    measured again. Only the gaps are drawn: inside the pieces the mask is the evidence.
+    Each piece alone is poor near its broken ends (a short piece has no clear sides), so each
+    gap is closed by a straight strip of the seam's width between points a width inside the
+    pieces, and the whole is measured again. Inside the pieces the mask stays the evidence.
     """
     pad = int(np.ceil(width)) + 4
-    lo = np.floor(line.min(axis=0)).astype(int) - pad
-    hi = np.ceil(line.max(axis=0)).astype(int) + pad
+    ends = np.array([p for pair in bridges for p in pair])
+    lo = np.floor(ends.min(axis=0)).astype(int) - pad
+    hi = np.ceil(ends.max(axis=0)).astype(int) + pad
     for c in joined:
         lo = np.minimum(lo, c.origin)
         hi = np.maximum(hi, np.array(c.origin) + c.crop.shape[::-1])
@@ -524,16 +562,9 @@ def _bridged_centerline(
         y0, x0 = c.origin[1] - lo[1], c.origin[0] - lo[0]
         region = canvas[y0 : y0 + c.crop.shape[0], x0 : x0 + c.crop.shape[1]]
         np.maximum(region, c.crop, out=region)
-    local = line - lo
-    ij = np.clip(np.rint(local).astype(int), 0, np.array(canvas.shape[::-1]) - 1)
-    in_gap = canvas[ij[:, 1], ij[:, 0]] == 0
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], in_gap.astype(np.int8), [0]])))
     thickness = max(1, int(round(width)))
-    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
-        if i0 == 0 or i1 == len(local):
-            continue  # the tips lie on the outline and may round to a background pixel
-        seg = local[max(i0 - 1, 0) : min(i1 + 1, len(local))]
-        pts = np.rint(seg * 16).astype(np.int32).reshape(-1, 1, 2)
+    for a, b in bridges:
+        pts = np.rint((np.array([a, b]) - lo) * 16).astype(np.int32).reshape(-1, 1, 2)
         cv2.polylines(canvas, [pts], False, 1, thickness=thickness, lineType=cv2.LINE_8, shift=4)
     # keep the image's border: a bridge must not run past it
     w_img, h_img = size
@@ -542,7 +573,7 @@ def _bridged_centerline(
     canvas &= (y_in[:, None] & x_in[None, :]).astype(np.uint8)
     comps = components(canvas, pad=2)
     if len(comps) != 1:
-        return line  # the bridges did not make one strip: keep the joined pieces
+        return None
     ol = outline(
         comps[0].crop,
         (comps[0].origin[0] + int(lo[0]), comps[0].origin[1] + int(lo[1])),
@@ -550,9 +581,10 @@ def _bridged_centerline(
         opts.outline_sigma_px,
     )
     try:
-        return strip_centerline(ol, opts).centerline
+        strip = strip_centerline(ol, opts)
     except NothingFoundError:
-        return line
+        return None
+    return strip.centerline, strip.width
 
 
 def _distances(points: Array, line: Array) -> Array:
