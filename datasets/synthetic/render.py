@@ -263,14 +263,14 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
         walls += [(1, a, -1.0, a, W - a, OUTER_WALL), (1, H - a, 1.0, a, W - a, OUTER_WALL)]
         walls += [(0, b, 1.0, b, H - b, INNER_WALL), (0, W - b, -1.0, b, H - b, INNER_WALL)]
         walls += [(1, b, 1.0, b, W - b, INNER_WALL), (1, H - b, -1.0, b, W - b, INNER_WALL)]
-        for axis, c, sign, r0, r1, wk in walls:
+        for axis, plane, sign, r0, r1, wk in walls:
             oc = ox if axis == 0 else oy
-            if (oc - c) * sign <= 0:  # camera behind the wall: it faces away
+            if (oc - plane) * sign <= 0:  # camera behind the wall: it faces away
                 continue
             dc = dx if axis == 0 else dy
             inv = inv_dx if axis == 0 else inv_dy
             with np.errstate(invalid="ignore"):
-                t = ((c - oc) * inv).astype(np.float32)
+                t = ((plane - oc) * inv).astype(np.float32)
             other = (oy + t * dy) if axis == 0 else (ox + t * dx)
             z = oz + t * dz
             ok = (dc * sign < 0) & (t > 0) & (t < t_best) & (z >= 0) & (z <= zl)
@@ -532,6 +532,8 @@ def _profile_albedo(scene: FrameScene, hits: _Hits, idx: NDArray[np.intp]) -> tu
         albedo[inl] *= 0.6
     # weld line along each miter, and knife traces where flash was cleaned
     core = _srgb_to_linear(WHITE_CORE)
+    if scene.foil and scene.inner_white:
+        albedo[kind == INNER_WALL] = core
     for c in scene.corners:
         q = p[:, :2] - c.outer_local.astype(np.float32)
         s = q @ c.direction_local.astype(np.float32)

@@ -179,6 +179,7 @@ class FrameScene:
     flash_mix: float = 0.1  # how much the flash colour leans to the profile colour (0..1)
     colour_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)  # per-channel shade of the colour
     foiled: bool = False  # a grey/anthracite colour foil on a white core (see ``foil``)
+    inner_white: bool = False  # foiled profiles: the inner walls (rebate side) left unfoiled
 
     # --- derived ---------------------------------------------------------------------------
 
@@ -471,6 +472,11 @@ def make_corners(outer_size: tuple[float, float], profile_width: float) -> list[
     return corners
 
 
+def _triple(v: ArrayLike) -> tuple[float, float, float]:
+    a = np.asarray(v, dtype=np.float64).ravel()
+    return (float(a[0]), float(a[1]), float(a[2]))
+
+
 def _rz(theta: float, t: ArrayLike) -> Array:
     c, s = np.cos(theta), np.sin(theta)
     T = np.eye(4)
@@ -503,9 +509,10 @@ def _sample_table(rng: np.random.Generator, cluttered: bool, centre: Array) -> T
     def colour(dark: bool | None = None) -> tuple[float, float, float]:
         if dark is None:
             dark = bool(rng.random() < 0.5)
-        v = rng.uniform(0.02, 0.2) if dark else rng.uniform(0.4, 0.95)
-        v = v * rng.uniform(0.75, 1.25, 3) if rng.random() < 0.3 else v * rng.uniform(0.93, 1.07, 3)
-        return tuple(float(x) for x in v)  # type: ignore[return-value]
+        level = rng.uniform(0.02, 0.2) if dark else rng.uniform(0.4, 0.95)
+        spread = (0.75, 1.25) if rng.random() < 0.3 else (0.93, 1.07)  # some coloured things
+        v = np.clip(level * rng.uniform(*spread, 3), 0.0, 1.0)
+        return (float(v[0]), float(v[1]), float(v[2]))
 
     span = 1.2
     # slots / panel seams: long parallel lines across the whole table
@@ -674,7 +681,8 @@ def sample_scene(
         seed=seed,
         wall_lines=[float(ph * f) for f in rng.uniform(0.2, 0.9, rng.integers(0, 3))],
         flash_mix=float(rng.uniform(0.0, 0.35)),
-        colour_gain=tuple(float(g) for g in rng.uniform(0.96, 1.04, 3) * rng.uniform(0.9, 1.08)),
+        colour_gain=_triple(rng.uniform(0.96, 1.04, 3) * rng.uniform(0.9, 1.08)),
         # grey and anthracite windows are mostly foiled; mass-coloured ones flash in colour
         foiled=bool(rng.random() < {"grey": 0.5, "anthracite": 0.85}.get(colour, 0.0)),
+        inner_white=bool(rng.random() < 0.4),
     )
