@@ -46,6 +46,9 @@ _TWO_PI = 2.0 * math.pi
 # Tolerance for the cosines at the wrist and elbow singularities (a straight arm is at the
 # edge of reach, where rounding alone pushes cos q3 past 1 by ~1e-9).
 _SINGULAR_EPS = 1e-6
+# |sin q5| below this is the singular wrist: acos(1 - 1 ulp) alone is 1.5e-8, and treating
+# q5 this small as 0 costs at most ~2e-7 rad of orientation.
+_WRIST_EPS = 1e-7
 
 
 def _dh(a: float, d: float, alpha: float, theta: float) -> Array:
@@ -155,7 +158,7 @@ class UR5eKinematics:
                 s5 = math.sin(q5)
                 cq5 = math.cos(q5)
                 # acos near 1 gives |q5| ~ 1e-8 from rounding alone: treat that as singular
-                if abs(s5) < _SINGULAR_EPS:
+                if abs(s5) < _WRIST_EPS:
                     q6 = q6_hint
                 else:
                     q6 = math.atan2(-R16[2][1] / s5, R16[2][0] / s5)

@@ -253,7 +253,6 @@ class Controller:
         self.connections: list[socket.socket] = []
         self._cmd_state = "idle"  # idle | done
         self._motion: _Motion | None = None
-        self._stop = threading.Event()
 
     # ---------------------------------------------------------------- outputs
     def value(self, name: str) -> Any:
@@ -478,7 +477,7 @@ class _Motion:
 
     def __init__(self, t_rel: np.ndarray, qs: np.ndarray, t_start: float, path_cmd: bool) -> None:
         self.t_rel, self.qs, self.t_start = t_rel, qs, t_start
-        self.started_by_path_cmd = path_cmd
+        self.is_path = path_cmd  # True for moveL and paths (TCP-interpolated)
         self._last = -1
 
     @staticmethod
