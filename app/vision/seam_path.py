@@ -383,6 +383,19 @@ def strip_centerline(ol: Outline, opts: PathOptions, rough: bool = False) -> _St
 # --- several pieces ------------------------------------------------------------------------
 
 
+def _rough_piece(ol: Outline, comp: Component, opts: PathOptions) -> _Strip:
+    """A rough centerline of a candidate piece; a short blob gets its long axis."""
+    if comp.blob.elongation >= opts.min_elongation and comp.blob.length_px >= opts.min_length_px:
+        return strip_centerline(ol, opts, rough=True)
+    i, j, d = farthest_pair(ol.points)
+    if d < 2.0:
+        raise NothingFoundError("mask: blob too small to be a piece of the seam")
+    axis = np.array([ol.points[i], ol.points[j]])
+    return _Strip(
+        centerline=resample(axis, opts.spacing_px), width=comp.blob.width_px, tips=(True, True)
+    )
+
+
 def _point_back(line: Array, dist: float, from_end: bool) -> tuple[Array, int]:
     """The point ``dist`` along the line from one end, and its index."""
     s = arc_length(line)
@@ -460,13 +473,14 @@ def centerline_from_mask(
     size = (binary.shape[1], binary.shape[0])
     found = components(binary)
     ignored: list[dict[str, Any]] = []
-    seams: list[Component] = []
+    seams: list[Component] = []  # elongated: can be the seam
+    stubs: list[Component] = []  # sizable but short: can only be a piece of a broken seam
     for comp in found:
         b = comp.blob
         if b.area_px < opts.min_area_px:
             ignored.append(b.summary("too small"))
         elif b.length_px < opts.min_length_px or b.elongation < opts.min_elongation:
-            ignored.append(b.summary("not elongated"))
+            stubs.append(comp)
         else:
             seams.append(comp)
     if not seams:
@@ -478,43 +492,48 @@ def centerline_from_mask(
             f"elongation >= {opts.min_elongation})"
         )
     seams.sort(key=lambda c: c.blob.area_px, reverse=True)
-    outlines = [outline(c.crop, c.origin, size, opts.outline_sigma_px) for c in seams]
-    if len(seams) == 1:
-        main = strip_centerline(outlines[0], opts)
-        line, width, joined = main.centerline, main.width, [seams[0]]
-    else:
-        # Several elongated blobs: a broken seam, or a seam and clutter. Decide on rough
-        # centerlines which continue the largest; measure the result once, bridged.
-        strips: list[_Strip] = []
-        used: list[Component] = []
-        for comp, ol in zip(seams, outlines, strict=True):
+    main_comp = seams[0]
+    main_outline = outline(main_comp.crop, main_comp.origin, size, opts.outline_sigma_px)
+    others = sorted(seams[1:] + stubs, key=lambda c: c.blob.area_px, reverse=True)
+    joined = [main_comp]
+    bridged = None
+    if others:
+        # Several blobs: a broken seam, or a seam and clutter. Decide on rough centerlines
+        # which continue the largest; measure the result once, bridged.
+        strips = [strip_centerline(main_outline, opts, rough=True)]
+        used = [main_comp]
+        for comp in others:
+            ol = outline(comp.crop, comp.origin, size, opts.outline_sigma_px)
             try:
-                strips.append(strip_centerline(ol, opts, rough=True))
+                strips.append(_rough_piece(ol, comp, opts))
             except NothingFoundError:
-                if not strips:
-                    raise
                 ignored.append(comp.blob.summary("not a strip"))
                 continue
             used.append(comp)
         rough_line, _, bridges = _join(strips, opts)
-        joined = [used[0]]
+        widths = [strips[0].width]
         for comp, st in zip(used[1:], strips[1:], strict=True):
-            if np.min(_distances(st.centerline[::5], rough_line)) > 1.0:
-                ignored.append(
-                    comp.blob.summary("another elongated blob, not in line with the seam")
-                )
+            if (
+                np.min(_distances(st.centerline[:: max(1, len(st.centerline) // 8)], rough_line))
+                > 1.0
+            ):
+                stub = comp.blob.elongation < opts.min_elongation
+                reason = "not elongated" if stub else "another elongated blob, not in line"
+                ignored.append(comp.blob.summary(reason))
             else:
                 joined.append(comp)
-        width = float(np.median([st.width for st in strips[: len(joined)]]))
-        bridged = None
+                widths.append(st.width)
         if len(joined) > 1:
-            bridged = _bridged_centerline(joined, bridges, width, size, opts)
-        if bridged is None:  # one piece, or the bridges did not make one strip
-            joined = [used[0]]
-            main = strip_centerline(outlines[seams.index(used[0])], opts)
-            line, width = main.centerline, main.width
-        else:
-            line, width = bridged
+            bridged = _bridged_centerline(joined, bridges, float(np.median(widths)), size, opts)
+            if bridged is None:  # the bridges did not make one strip: the main piece alone
+                for comp in joined[1:]:
+                    ignored.append(comp.blob.summary("in line with the seam, but not joined"))
+                joined = [main_comp]
+    if bridged is None:
+        main = strip_centerline(main_outline, opts)
+        line, width = main.centerline, main.width
+    else:
+        line, width = bridged
     pieces = len(joined)
     holes_total = sum(c.holes for c in joined)
     if line[0, 1] > line[-1, 1] or (line[0, 1] == line[-1, 1] and line[0, 0] > line[-1, 0]):
