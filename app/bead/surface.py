@@ -315,24 +315,64 @@ def _symmetric_fit_residual(fit: _Fitter, spacing: float) -> Array:
 def _exclusion(r: Array, uv: Array, raster: Raster, disk: Mask) -> Mask:
     """Points to leave out of the next fit: a one-sided bead patch (dilated) and gross outliers.
 
-    A bead is a patch of high points: pixels where most points stand above 2.5 σ, dilated so
-    the bead's low edges go with its crest; single high points are noise or outliers.
+    A bead is a patch of high points, found on the 3×3-pixel mean residual (noise ÷ ~3, so a
+    0.5 mm bead in 0.15 mm noise stands out), dilated so the bead's low edges go with its
+    crest. Patches that lie mostly along the cloud's outer border are where the fit bends
+    too little at a steep edge, not beads: they stay in the fit.
     """
     sig = max(robust_sigma(r), 1e-6)
     med = float(np.median(r))
-    cand = (r - med) > 2.5 * sig
     gross = np.abs(r - med) > 6 * sig
-    high, counts = raster.paint(uv, cand.astype(np.float64))
-    frac = np.divide(high, counts, out=np.zeros_like(high), where=counts > 0)
-    bead_px = binary_dilation(frac > 0.5, structure=disk)
+    box, counts = _box_image(raster, uv, r - med, ~gross)
+    valid = counts > 0
+    sig_box = max(robust_sigma(box[valid]), 1e-7)
+    high = valid & (box > 2.5 * sig_box)
+    # The border is that of all the data: a bead's crest (gross, left out of the box means)
+    # must not look like a gap in the part whose edge the bead's flanks would then run along.
+    _, any_points = raster.paint(uv)
+    high = drop_border_patches(high, any_points > 0)
+    bead_px = binary_dilation(high, structure=disk)
     return np.asarray(raster.lookup(bead_px, uv) | gross)
+
+
+def _box_image(
+    raster: Raster, uv: Array, values: Array, keep: Mask, size: int = 3
+) -> tuple[Array, Array]:
+    from scipy.ndimage import uniform_filter
+
+    s, c = raster.paint(uv[keep], values[keep])
+    s = uniform_filter(s, size=size, mode="constant")
+    c = uniform_filter(c, size=size, mode="constant")
+    mean = np.divide(s, c, out=np.zeros_like(s), where=c > 0)
+    _, own = raster.paint(uv[keep])
+    return mean, own
+
+
+def drop_border_patches(mask: Mask, valid: Mask, border_px: int = 3, max_frac: float = 0.4) -> Mask:
+    """Remove connected patches of ``mask`` whose outline runs mostly along the data's border.
+
+    ``valid``: pixels holding data. The border is the outer band of the data's footprint
+    (holes and dropouts inside it filled, so a bead around a hole keeps its outline inside).
+    """
+    from scipy import ndimage
+
+    footprint = ndimage.binary_fill_holes(ndimage.binary_closing(valid, iterations=3))
+    band = footprint & ~ndimage.binary_erosion(footprint, iterations=border_px)
+    lab, n = ndimage.label(mask)
+    if n == 0:
+        return mask
+    outline = mask & ~ndimage.binary_erosion(mask)
+    per = ndimage.sum_labels(outline, lab, index=np.arange(1, n + 1))
+    on_band = ndimage.sum_labels(outline & band, lab, index=np.arange(1, n + 1))
+    frac = on_band / np.maximum(per, 1)
+    keep = np.flatnonzero(frac <= max_frac) + 1
+    return np.asarray(np.isin(lab, keep))
 
 
 def fit_surface(
     points: Array,
     coarse_mm: float = 25.0,
     mid_mm: float = 14.0,
-    fine_mm: float = 7.0,
     dilate_mm: float = 1.5,
     frame: Frame | None = None,
 ) -> SurfaceFit:
@@ -343,17 +383,16 @@ def fit_surface(
     frame = frame or principal_frame(points)
     q = frame.local(points)
     uv, w = q[:, :2], q[:, 2]
-    lo, hi = uv.min(0), uv.max(0)
     coarse = _knot_spacing(uv, coarse_mm * 1e-3, 8)
     mid = _knot_spacing(uv, mid_mm * 1e-3, 20)
-    fine = _knot_spacing(uv, fine_mm * 1e-3, 40)
     raster = Raster.around(uv, px=0.5e-3)
     dil = max(1, int(round(dilate_mm * 1e-3 / raster.px)))
     disk = _disk(dil)
 
     # 1. A symmetric robust coarse fit: its knots are too far apart to follow even a 14 mm
     # bead, so its residuals show the bead (on one side or the other) for the first exclusion.
-    r_coarse = _symmetric_fit_residual(_Fitter(uv, w), coarse)
+    base_fitter = _Fitter(uv, w)
+    r_coarse = _symmetric_fit_residual(base_fitter, coarse)
 
     # 2. For each side the bead may be on: exclude what stands out on that side (dilated in
     # the chart so the bead's low edges go too) and refit with mid knots. Each refit never
@@ -361,29 +400,32 @@ def fit_surface(
     # (a tight corner) is readmitted. The right side is the one where what stands out is a
     # large volume on the bead side and little on the other; seen from the wrong side the
     # bead is a trench and the volume lies below.
-    best: tuple[float, Frame, _Fitter, Array, Mask, Raster] | None = None
-    for sign in (1.0, -1.0):
+    found: list[tuple[float, float, Frame, _Fitter, Array, Mask, Raster]] = []
+    for sign, seed_r in ((1.0, r_coarse), (-1.0, r_coarse)):
         fr = frame if sign > 0 else frame.flipped()
         wi = w if sign > 0 else -w
         uvi = uv if sign > 0 else uv * np.array([1.0, -1.0])
         rast = Raster.around(uvi, px=0.5e-3)
-        fitter = _Fitter(uvi, wi)
-        r = sign * r_coarse
+        fitter = base_fitter if sign > 0 else _Fitter(uvi, wi)
+        r = sign * seed_r
+        excluded = np.zeros(len(wi), dtype=bool)
         for _ in range(3):
-            excluded = _exclusion(r, uvi, rast, disk)
+            # Grow only: a wide bead half-followed by a fit must not win its points back.
+            excluded |= _exclusion(r, uvi, rast, disk)
             s, r = fitter((~excluded).astype(np.float64), mid)
         sig = max(robust_sigma(r[~excluded]), 1e-6)
         score = float(np.clip(r - 3 * sig, 0, None).sum() - np.clip(-r - 3 * sig, 0, None).sum())
-        if best is None or score > best[0]:
-            best = (score, fr, fitter, r, excluded, rast)
-    assert best is not None
-    _, frame, fitter, r, excluded, raster = best
+        found.append((score, float(excluded.mean()), fr, fitter, r, excluded, rast))
+    # The side whose trimmed volume is largest is the bead's. (Known weak case: a tight
+    # fillet seen from behind is a ridge that trims like a bead; see the bench notes.)
+    _, _, frame, fitter, r, excluded, raster = max(found, key=lambda f: f[0])
     uv, w = fitter.uv, fitter.w
 
-    # 3. Finer knots follow the part's shape closely now that the bead is out of the fit.
-    for _ in range(2):
-        excluded = _exclusion(r, uv, raster, disk)
-        s, r = fitter((~excluded).astype(np.float64), fine)
+    # 3. One more pass at the same knots. Finer knots were tried and dropped: across the
+    # 14-17 mm gap a wide bead leaves, a 7 mm spline extrapolates noisy curvature from the
+    # gap's edges and rose up to 0.8 mm into the bead (measured on convex cylinders).
+    excluded |= _exclusion(r, uv, raster, disk)
+    s, r = fitter((~excluded).astype(np.float64), mid)
     sigma = robust_sigma(r[~excluded])
     model = SurfaceModel(frame=frame, spline=s, sigma=sigma, grid=GridSurface.from_spline(s))
     return SurfaceFit(model=model, uvw=np.column_stack([uv, w]), excluded=excluded)

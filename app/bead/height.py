@@ -1,0 +1,129 @@
+"""Bead centre and height along the path, measured across the bead at every station.
+
+At each station (every 0.5 mm along the chart path) the bead points within ±1.5 mm along the
+path form a cross-section: lateral offset d across the path, height r above the fitted part
+surface (along its normal). The bead's centre is the height-weighted mean of d (exact for a
+symmetric profile, unlike the skeleton, which follows the mask's outline and so its noise);
+its height is the crest of a parabola fitted to the points within 30 % of the half-width of
+that centre — an average over a dozen or more points, where the maximum residual would be
+biased upwards by about two noise σ. Both series are then smoothed along the path (weld
+ripples and noise are shorter than the bead's real changes).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import gaussian_filter1d, median_filter
+from scipy.spatial import cKDTree
+
+Array = NDArray[np.float64]
+
+ALONG_M = 1.5e-3  # half-length of the slab of points measured at each station
+CORE = 0.3  # the crest fit uses |d| < CORE * half-width
+
+
+@dataclass(frozen=True)
+class Profile:
+    """Per-station measurements along a chart path (all metres)."""
+
+    offset: Array  # lateral shift of the bead centre from the path, along the path's normal
+    height: Array  # crest height above the part surface
+    half_width: Array
+    support: NDArray[np.int64]  # bead points in the slab (0: nothing measured there)
+
+
+def tangents_2d(path: Array) -> Array:
+    t = np.gradient(path, axis=0)
+    n = np.linalg.norm(t, axis=1, keepdims=True)
+    return t / np.maximum(n, 1e-12)
+
+
+def _crest(d: Array, r: Array) -> float:
+    """Crest of a parabola fitted to (d, r); the mean when too few points or no curvature."""
+    if len(d) < 6:
+        return float(np.mean(r)) if len(r) else float("nan")
+    A = np.column_stack([np.ones_like(d), d, d * d])
+    coef, *_ = np.linalg.lstsq(A, r, rcond=None)
+    a0, a1, a2 = coef
+    if a2 < -1e-9:
+        dv = float(np.clip(-a1 / (2 * a2), d.min(), d.max()))
+        return float(a0 + a1 * dv + a2 * dv * dv)
+    return float(a0)
+
+
+def measure_profile(path: Array, uv: Array, residual: Array, bead: NDArray[np.bool_]) -> Profile:
+    """Centre offset, crest height and half-width at each station of ``path`` (chart, m).
+
+    ``uv``, ``residual``: chart position and height of every (non-outlier) point; ``bead``:
+    which of them are bead.
+    """
+    t = tangents_2d(path)
+    nrm = np.column_stack([-t[:, 1], t[:, 0]])
+    pts = uv[bead]
+    res = residual[bead]
+    tree = cKDTree(pts)
+    reach = 9e-3
+    k = len(path)
+    offset = np.full(k, np.nan)
+    height = np.full(k, np.nan)
+    half = np.full(k, np.nan)
+    support = np.zeros(k, dtype=np.int64)
+    for i, nb in enumerate(tree.query_ball_point(path, r=reach)):
+        if len(nb) < 4:
+            continue
+        q = pts[nb] - path[i]
+        a = q @ t[i]
+        d = q @ nrm[i]
+        sel = np.abs(a) < ALONG_M
+        if sel.sum() < 4:
+            continue
+        d, r = d[sel], res[nb][sel]
+        w = np.clip(r, 0, None)
+        if w.sum() <= 0:
+            continue
+        c = float((w * d).sum() / w.sum())
+        hw = float(np.quantile(np.abs(d - c), 0.97))
+        # A centre is only measured where the cross-section is whole: bead points on both
+        # flanks (a scanner hole or the cloud's edge on one side would pull it sideways).
+        left = int((d - c < -0.5 * hw).sum())
+        right = int((d - c > 0.5 * hw).sum())
+        whole = min(left, right) >= 3 and min(left, right) >= 0.25 * max(left, right)
+        core = np.abs(d - c) < max(CORE * hw, 0.6e-3)
+        if whole:
+            offset[i] = c
+            half[i] = hw
+            height[i] = _crest(d[core] - c, r[core])
+        support[i] = int(sel.sum())
+    return Profile(offset=offset, height=height, half_width=half, support=support)
+
+
+def _fill(x: Array) -> Array:
+    ok = np.isfinite(x)
+    if not ok.any():
+        return np.zeros_like(x)
+    idx = np.arange(len(x))
+    return np.interp(idx, idx[ok], x[ok])
+
+
+def smooth_series(x: Array, step: float, sigma_m: float = 2e-3) -> Array:
+    """Fill gaps, drop spikes (median over 2.5 mm), smooth (Gaussian σ ``sigma_m``)."""
+    y = _fill(x)
+    size = max(3, int(round(2.5e-3 / step)) | 1)
+    y = median_filter(y, size=size, mode="nearest")
+    return np.asarray(gaussian_filter1d(y, sigma=max(sigma_m / step, 0.5), mode="nearest"))
+
+
+def grinding_layers(height: Array, max_cut_m: float = 0.5e-3) -> list[Array]:
+    """Per-pass TCP offset above the part surface for multi-pass grinding, top down.
+
+    The bead's highest point sets the number of passes, ``ceil(max / max_cut)``; pass k
+    leaves ``max(h - k * cut, 0)`` of the bead, so every pass removes at most ``max_cut`` and
+    the last one runs on the part surface.
+    """
+    hmax = float(np.max(height)) if len(height) else 0.0
+    n = max(1, int(np.ceil(hmax / max_cut_m - 1e-9)))
+    cut = hmax / n if hmax > 0 else 0.0
+    return [np.clip(height - k * cut, 0, None) for k in range(1, n + 1)]

@@ -1,0 +1,139 @@
+"""From labelled bead points to the bead's centerline, height and grinding passes.
+
+bead labels → chart image → morphology + skeleton → ordered path → B-spline → centre refined
+across the bead → heights along it → path projected onto the fitted part surface (3D, cloud
+frame) → Douglas–Peucker → grinding layers (≤ 0.5 mm per pass) → tool poses from the surface
+normals → the shared planner's toolpath and URScript (app.planning), validated before any use.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from app.bead.geometry import CloudGeometry
+from app.bead.height import grinding_layers, measure_profile, smooth_series, tangents_2d
+from app.bead.skeleton import centerline_chart, douglas_peucker, smooth_route
+from app.errors import NothingFoundError
+
+Array = NDArray[np.float64]
+
+STEP_M = 0.5e-3  # centerline sampling
+MIN_BEAD_POINTS = 30
+MIN_LENGTH_M = 3e-3
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    max_cut_m: float = 0.5e-3  # material removed per grinding pass
+    dp_tolerance_m: float = 0.1e-3  # Douglas–Peucker tolerance of the pass waypoints
+    speed_mps: float = 0.01  # grinding feed
+    approach_height_m: float = 0.02
+
+
+@dataclass
+class BeadPlan:
+    centerline_m: Array  # (K, 3) on the part surface, ordered, cloud frame
+    height_m: Array  # (K,)
+    width_m: Array  # (K,)
+    normals: Array  # (K, 3) part surface normals (towards the bead side)
+    chart_path: Array  # (K, 2)
+    passes: list[dict[str, Any]] = field(default_factory=list)
+    toolpath: Any = None  # app.planning.toolpath.Toolpath or None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def length_m(self) -> float:
+        return float(np.linalg.norm(np.diff(self.centerline_m, axis=0), axis=1).sum())
+
+
+def bead_mask_image(geom: CloudGeometry, labels: NDArray[np.uint8]) -> NDArray[np.bool_]:
+    """Chart pixels where most (non-outlier) points are bead."""
+    keep = ~geom.outlier
+    uv = geom.uvw[keep, :2]
+    s, c = geom.raster.paint(uv, labels[keep].astype(np.float64))
+    bead = (c > 0) & (s > 0.5 * c)
+    # Where the scanner saw nothing (a hole, dropouts) the bead may go on underneath: pixels
+    # without data inside the part's footprint join the bead they touch, so a hole across
+    # the bead does not cut it in two. Empty regions touching no bead are dropped later.
+    from scipy import ndimage
+
+    # Pixels the sampling merely skipped (0.5 mm pixels, ~0.5 mm spacing) are closed first.
+    empty = ~ndimage.binary_closing(c > 0, structure=np.ones((3, 3)), iterations=2)
+    footprint = ndimage.binary_fill_holes(ndimage.binary_closing(~empty, iterations=3))
+    gaps = empty & footprint
+    lab, n = ndimage.label(gaps)
+    if n:
+        touching = np.unique(lab[ndimage.binary_dilation(bead, iterations=2) & gaps])
+        bead = bead | np.isin(lab, touching[touching > 0])
+    return np.asarray(bead)
+
+
+def trace_bead(geom: CloudGeometry, labels: NDArray[np.uint8]) -> BeadPlan:
+    """Centerline on the part surface and height along it, from per-point labels."""
+    bead = (labels == 1) & ~geom.outlier
+    if int(bead.sum()) < MIN_BEAD_POINTS:
+        raise NothingFoundError(f"no bead found: {int(bead.sum())} bead points")
+    mask = bead_mask_image(geom, labels)
+    path = centerline_chart(mask, geom.raster, step=STEP_M)
+    keep = ~geom.outlier
+    uv, res, is_bead = geom.uvw[keep, :2], geom.residual[keep], bead[keep]
+    for _ in range(2):  # centre the path on the bead's cross-sections, then measure again
+        prof = measure_profile(path, uv, res, is_bead)
+        if not np.isfinite(prof.offset).any():
+            raise NothingFoundError("no bead found: no cross-section along the traced path")
+        off = smooth_series(prof.offset, STEP_M, sigma_m=1.5e-3)
+        t = tangents_2d(path)
+        path = smooth_route(
+            path + np.column_stack([-t[:, 1], t[:, 0]]) * off[:, None], 0.1e-3, STEP_M
+        )
+    # Ends that run on through a scanner hole are not bead: start and stop where bead points
+    # are (the bridging of holes is for the middle of the path).
+    from scipy.spatial import cKDTree
+
+    near, _ = cKDTree(uv[is_bead]).query(path)
+    on = np.flatnonzero(near < 1.0e-3)
+    if len(on) < 2:
+        raise NothingFoundError("no bead found: the traced path runs beside the bead points")
+    path = path[on[0] : on[-1] + 1]
+    prof = measure_profile(path, uv, res, is_bead)
+    measured = prof.support > 0
+    if measured.sum() < 2:
+        raise NothingFoundError("no bead found: too few measurable cross-sections")
+    # Stations at the very ends with no bead points around them are not bead: drop them.
+    idx = np.flatnonzero(measured)
+    sl = slice(int(idx[0]), int(idx[-1]) + 1)
+    path = path[sl]
+    height = np.clip(smooth_series(prof.height[sl], STEP_M), 0, None)
+    width = 2 * smooth_series(prof.half_width[sl], STEP_M)
+    model = geom.model
+    centre = model.surface_points(path)
+    normals = model.normals(path)
+    plan = BeadPlan(
+        centerline_m=centre, height_m=height, width_m=width, normals=normals, chart_path=path
+    )
+    if plan.length_m < MIN_LENGTH_M:
+        raise NothingFoundError(f"no bead found: traced path is {plan.length_m * 1e3:.1f} mm long")
+    return plan
+
+
+def pass_geometry(plan: BeadPlan, settings: PlanSettings) -> list[dict[str, Any]]:
+    """Grinding layers: per pass, Douglas–Peucker waypoints offset along the surface normal."""
+    layers = grinding_layers(plan.height_m, settings.max_cut_m)
+    passes = []
+    for k, off in enumerate(layers):
+        pts = plan.centerline_m + plan.normals * off[:, None]
+        keep = douglas_peucker(pts, settings.dp_tolerance_m)
+        passes.append(
+            {
+                "index": k,
+                "leaves_m": float(off.max()),
+                "points_m": pts[keep],
+                "normals": plan.normals[keep],
+                "station_index": keep,
+            }
+        )
+    return passes
