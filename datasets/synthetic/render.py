@@ -327,8 +327,9 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
             t_best[fi] = tt[is_flash]
             kind[fi] = FLASH
             label[fi] = ci + 1
-            g_s = _sample(gs, rows[is_flash], cols[is_flash])
-            g_n = _sample(gn, rows[is_flash], cols[is_flash])
+            relief = np.float32(scene.flash_relief)
+            g_s = _sample(gs, rows[is_flash], cols[is_flash]) * relief
+            g_n = _sample(gn, rows[is_flash], cols[is_flash]) * relief
             nx = -g_s * c.direction_local[0] - g_n * c.normal_local[0]
             ny = -g_s * c.direction_local[1] - g_n * c.normal_local[1]
             nv = np.stack([nx, ny, np.ones_like(nx)], axis=-1)

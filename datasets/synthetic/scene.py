@@ -180,6 +180,7 @@ class FrameScene:
     colour_gain: tuple[float, float, float] = (1.0, 1.0, 1.0)  # per-channel shade of the colour
     foiled: bool = False  # a grey/anthracite colour foil on a white core (see ``foil``)
     inner_white: bool = False  # foiled profiles: the inner walls (rebate side) left unfoiled
+    flash_relief: float = 1.0  # scales the flash's shading slopes (0.3 flat-looking .. 1.5 bold)
 
     # --- derived ---------------------------------------------------------------------------
 
@@ -685,4 +686,5 @@ def sample_scene(
         # grey and anthracite windows are mostly foiled; mass-coloured ones flash in colour
         foiled=bool(rng.random() < {"grey": 0.5, "anthracite": 0.85}.get(colour, 0.0)),
         inner_white=bool(rng.random() < 0.4),
+        flash_relief=float(rng.uniform(0.3, 1.5)),
     )
