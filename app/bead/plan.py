@@ -137,3 +137,80 @@ def pass_geometry(plan: BeadPlan, settings: PlanSettings) -> list[dict[str, Any]
             }
         )
     return passes
+
+
+def grinding_toolpath(plan: BeadPlan, settings: PlanSettings) -> Any:
+    """All grinding passes as one Toolpath from the shared planner (app.planning.plan).
+
+    The planner takes one depth per pass along a given path; a bead's layers follow its
+    height instead (a pass never goes below the part surface), so each layer is planned on
+    its own offset path — the centerline lifted along the surface normal by what that pass
+    leaves — and the passes are joined in order, each with its approach and retreat.
+    """
+    from app.planning.config import PlannerConfig
+    from app.planning.planner import plan as plan_path
+    from app.planning.toolpath import Toolpath
+    from app.planning.validate import require_valid_geometry
+
+    cfg = PlannerConfig(
+        spacing_m=5e-3,
+        noise_m=0.05e-3,
+        dp_tolerance_m=settings.dp_tolerance_m,
+        lead_in_m=3e-3,
+        lead_out_m=3e-3,
+        speed_mps=settings.speed_mps,
+        min_speed_mps=min(0.002, settings.speed_mps),
+        approach_height_m=settings.approach_height_m,
+        max_blend_m=1e-3,
+        pass_depths_m=(0.0,),
+    )
+    parts = []
+    layers = grinding_layers(plan.height_m, settings.max_cut_m)
+    for k, off in enumerate(layers):
+        pts = plan.centerline_m + plan.normals * off[:, None]
+        tp = plan_path(pts, plan.normals, cfg)
+        parts.append((k, tp))
+    pass_index = np.concatenate([np.where(tp.pass_index >= 0, k, -1) for k, tp in parts]).astype(
+        np.int64
+    )
+    toolpath = Toolpath(
+        poses=np.concatenate([tp.poses for _, tp in parts]),
+        speeds=np.concatenate([tp.speeds for _, tp in parts]),
+        accelerations=np.concatenate([tp.accelerations for _, tp in parts]),
+        blend_radii=np.concatenate([tp.blend_radii for _, tp in parts]),
+        tool_on=np.concatenate([tp.tool_on for _, tp in parts]),
+        pass_index=pass_index,
+        metadata={
+            "planner": "app.planning.plan per grinding layer",
+            "passes": len(parts),
+            "max_cut_m": settings.max_cut_m,
+            "leaves_m": [float(off.max()) for off in layers],
+            "length_m": plan.length_m,
+            "config": cfg.to_dict(),
+        },
+    )
+    require_valid_geometry(toolpath)
+    return toolpath
+
+
+def robot_check(toolpath: Any) -> dict[str, Any]:
+    """The robot layer's validation (UR5e IK, limits) of the toolpath, as a summary.
+
+    The cloud's frame is the robot base frame only when the camera's cloud was transformed
+    into it; a cloud in a camera or scanner frame can fail here without the plan being wrong,
+    so this reports and does not stop the plan.
+    """
+    from app.robots.config import SimRobotConfig
+    from app.robots.ur5e import UR5eKinematics
+    from app.robots.validation import validate_toolpath
+
+    robot = SimRobotConfig()
+    kin = UR5eKinematics(tcp_offset=tuple(robot.tcp_offset))
+    report = validate_toolpath(toolpath, kin, robot.limits, robot.home_q, max_errors=5)
+    return {
+        "ok": bool(report.ok),
+        "errors": [str(e) for e in report.errors][:5],
+        "estimated_duration_s": float(report.estimated_duration_s)
+        if np.isfinite(report.estimated_duration_s)
+        else None,
+    }
