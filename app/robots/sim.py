@@ -214,7 +214,7 @@ class SimRobot(Robot):
             keep = t_abs <= max(fault.at_time_s, t_abs[0])
             t_abs, q, tool_on = t_abs[keep], q[keep], tool_on[keep]
         self.command_log.append((kind, self._t))
-        tcp = np.array([self.kinematics.fk_pose(qi) for qi in q]) if len(q) else np.zeros((0, 6))
+        tcp = self.kinematics.fk_pose_many(q)
         self.trajectory.append(
             TrajectorySamples(t_abs, q, tcp, tool_on, np.full(len(t_abs), self._moves, np.int64))
         )

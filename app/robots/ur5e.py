@@ -114,6 +114,29 @@ class UR5eKinematics:
         T = self.fk(q)
         return np.concatenate([T[:3, 3], matrix_rotvec(T[:3, :3])])
 
+    def fk_pose_many(self, qs: ArrayLike) -> Array:
+        """TCP poses (N, 6) for joint angles (N, 6), vectorised over N: the sim robot logs a
+        pose per executed sample, thousands per pass."""
+        from scipy.spatial.transform import Rotation
+
+        q = np.asarray(qs, dtype=np.float64).reshape(-1, 6)
+        n = q.shape[0]
+        T = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
+        for i in range(6):
+            ct, st = np.cos(q[:, i]), np.sin(q[:, i])
+            ca, sa = math.cos(self.alpha[i]), math.sin(self.alpha[i])
+            A = np.zeros((n, 4, 4))
+            A[:, 0, 0], A[:, 0, 1], A[:, 0, 2], A[:, 0, 3] = ct, -st * ca, st * sa, self.a[i] * ct
+            A[:, 1, 0], A[:, 1, 1], A[:, 1, 2], A[:, 1, 3] = st, ct * ca, -ct * sa, self.a[i] * st
+            A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, self.d[i]
+            A[:, 3, 3] = 1.0
+            T = T @ A
+        T = T @ self._flange_from_tcp
+        if n == 0:
+            return np.zeros((0, 6))
+        rotvec = Rotation.from_matrix(T[:, :3, :3]).as_rotvec()
+        return np.concatenate([T[:, :3, 3], rotvec], axis=1)
+
     def flange_from_tcp(self) -> Array:
         return self._flange_from_tcp.copy()
 

@@ -136,3 +136,19 @@ def test_singular_wrist_still_solves_using_the_q6_hint() -> None:
 def test_unreachable_pose_has_no_solution() -> None:
     assert len(KIN.ik_pose_all([1.5, 0.0, 0.3, 0, math.pi, 0])) == 0
     assert KIN.ik_nearest(pose_to_matrix([0.0, 0.0, 2.0, 0, 0, 0]), np.zeros(6)) is None
+
+
+def test_vectorised_fk_matches_the_single_pose_fk() -> None:
+    kin = UR5eKinematics(tcp_offset=(0.01, -0.02, 0.15, 0.1, 0.2, 0.3))
+    rng = np.random.default_rng(3)
+    qs = rng.uniform(-3, 3, (200, 6))
+    many = kin.fk_pose_many(qs)
+    for q, pose in zip(qs, many, strict=True):
+        single = kin.fk_pose(q)
+        np.testing.assert_allclose(pose[:3], single[:3], atol=1e-12)
+        from calibration.se3 import rotvec_to_matrix
+
+        np.testing.assert_allclose(
+            rotvec_to_matrix(pose[3:]), rotvec_to_matrix(single[3:]), atol=1e-9
+        )
+    assert kin.fk_pose_many(np.zeros((0, 6))).shape == (0, 6)
