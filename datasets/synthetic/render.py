@@ -236,8 +236,8 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
         inv_dx = (1.0 / dx).astype(np.float32)
         inv_dy = (1.0 / dy).astype(np.float32)
 
-    # table
-    t = np.where(down, -oz * inv_dz, inf).astype(np.float32)
+    # table (seen only from above; a camera at or below it sees none of it)
+    t = np.where(down & (oz > 0), -oz * inv_dz, inf).astype(np.float32)
     better = t < t_best
     t_best[better] = t[better]
     kind[better] = TABLE
@@ -245,8 +245,8 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
     t_top0: F32 | None = None
     for li, lev in enumerate(scene.all_levels):
         zl = lev.z
-        # top face of the ring
-        t = np.where(down, (zl - oz) * inv_dz, inf).astype(np.float32)
+        # top face of the ring (from above only)
+        t = np.where(down & (oz > zl), (zl - oz) * inv_dz, inf).astype(np.float32)
         px = ox + t * dx
         py = oy + t * dy
         cr = _cross(px, py, W, H)

@@ -251,3 +251,16 @@ def test_wrist_view_pose_scale_and_aim(seed: int) -> None:
     uv = cam.project(transform_points(invert(T), line))
     inside = (uv[:, 0] >= 0) & (uv[:, 0] < 640) & (uv[:, 1] >= 0) & (uv[:, 1] < 480)
     assert inside.mean() > 0.3
+
+
+def test_odd_poses_render_without_error() -> None:
+    from calibration.se3 import look_at
+    from datasets.synthetic.cameras import looking_down
+
+    scene = sample_scene(np.random.default_rng(0))
+    cam = wrist_camera()
+    side = rd.render(scene, cam, look_at([0.0, -1.0, 0.3], [0.5, 0.0, 0.3]))
+    assert np.isinf(side.depth).mean() == pytest.approx(0.5, abs=0.01)  # above the horizon
+    assert np.all(side.image[np.isinf(side.depth)] == 0)
+    below = rd.render(scene, cam, looking_down(np.array([0.5, 0.0, -0.5])))
+    assert np.all(below.surface == rd.NONE) and not below.seam_mask.any()
