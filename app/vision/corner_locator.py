@@ -848,7 +848,7 @@ def _refine_edge(
     if len(uv) < 10:
         return None
     band_px = float(np.median(band_m * 1e3 * scale))
-    offsets = np.arange(-10.0, 24.0 + 1e-9, 0.5)
+    offsets = np.arange(-24.0, 24.0 + 1e-9, 0.5)
     prof = np.median(_cross_profiles(bgr_f, uv, nrm, offsets), axis=0).astype(np.float64)
     # top-face colour: a band around 0.25-0.45 of the width inside (a groove is narrower)
     ref_off = np.arange(-0.1 * width_m, 0.1 * width_m + 1e-9, 0.02 * width_m) * 1e3
