@@ -38,7 +38,7 @@ F32 = NDArray[np.float32]
 Array = NDArray[np.float64]
 
 # surface kinds in Rendered.surface
-NONE, TABLE, FLASH, TOP, LEDGE, OUTER_WALL, INNER_WALL = 0, 1, 2, 3, 4, 5, 6
+NONE, TABLE, FLASH, TOP, LEDGE, OUTER_WALL, INNER_WALL, OBJECT = 0, 1, 2, 3, 4, 5, 6, 7
 SUBSAMPLES = 3  # per axis, for edge pixels
 # linear radiance (0..1 in 4096 steps) to display value 0..255: gamma 2.2
 _SRGB8_TO_LINEAR = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
@@ -161,6 +161,7 @@ class _Hits:
     label: NDArray[np.uint8]  # flash corner + 1
     p: F32  # (N, 3) frame-local hit point
     cleaned: F32  # 0..1 where flash used to be and was removed (top-face hits)
+    obj: NDArray[np.uint8]  # box index + 1 for OBJECT hits
 
 
 def _cross(x: F32, y: F32, W: float, H: float) -> F32:
@@ -217,6 +218,68 @@ def _sample(grid: F32, rows: F32, cols: F32, interpolation: int = cv2.INTER_LINE
     out = cv2.remap(grid, mx, my, interpolation, borderMode=cv2.BORDER_CONSTANT, borderValue=0)
     res: F32 = out.ravel()[:n]
     return res
+
+
+def _trace_boxes(
+    scene: FrameScene, o: Array, d: F32, t_best: F32, kind: NDArray[np.uint8], normal: F32
+) -> NDArray[np.uint8]:
+    """Slab-method hits with the boxes on the table; updates t_best/kind/normal in place and
+    returns the box index + 1 per ray (0 where no box is nearest)."""
+    obj = np.zeros(d.shape[0], dtype=np.uint8)
+    if not scene.table.boxes:
+        return obj
+    T = scene.base_from_frame
+    for bi, box in enumerate(scene.table.boxes):
+        # frame-local -> box coordinates: a rotation about z and a shift
+        yaw = box.yaw - float(np.arctan2(T[1, 0], T[0, 0]))
+        c_local = scene.base_to_local([*box.centre_xy, 0.0])
+        cz, sz = np.float32(np.cos(yaw)), np.float32(np.sin(yaw))
+        rel = o - c_local
+        ox = float(np.cos(yaw) * rel[0] + np.sin(yaw) * rel[1])
+        oy = float(-np.sin(yaw) * rel[0] + np.cos(yaw) * rel[1])
+        oz = float(rel[2])
+        bx = cz * d[:, 0] + sz * d[:, 1]
+        by = -sz * d[:, 0] + cz * d[:, 1]
+        bz = d[:, 2]
+        half = (box.size[0] / 2, box.size[1] / 2)
+        t_near = np.full(d.shape[0], -np.inf, dtype=np.float32)
+        t_far = np.full(d.shape[0], np.inf, dtype=np.float32)
+        axis = np.zeros(d.shape[0], dtype=np.int8)
+        for k, (oc, dc, lo, hi) in enumerate(
+            ((ox, bx, -half[0], half[0]), (oy, by, -half[1], half[1]), (oz, bz, 0.0, box.size[2]))
+        ):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                inv = np.float32(1.0) / dc
+                t1 = (lo - oc) * inv
+                t2 = (hi - oc) * inv
+            tmin = np.fmin(t1, t2)
+            tmax = np.fmax(t1, t2)
+            # a ray parallel to the slab and outside it never enters
+            outside = (dc == 0) & ((oc < lo) | (oc > hi))
+            tmin[outside] = np.inf
+            later = tmin > t_near
+            axis[later] = k
+            t_near = np.where(later, tmin, t_near)
+            t_far = np.fmin(t_far, tmax)
+        hit = (t_near <= t_far) & (t_near > 0) & (t_near < t_best)
+        if not np.any(hit):
+            continue
+        idx = np.nonzero(hit)[0]
+        t_best[idx] = t_near[idx]
+        kind[idx] = OBJECT
+        obj[idx] = bi + 1
+        # outward normal: against the ray along the entry axis, back in frame coordinates
+        ax = axis[idx]
+        sgn = -np.sign(np.stack([bx[idx], by[idx], bz[idx]], axis=-1))
+        nb = np.zeros((idx.size, 3), dtype=np.float32)
+        rows = np.arange(idx.size)
+        nb[rows, ax] = sgn[rows, ax]
+        nrm = np.empty_like(nb)
+        nrm[:, 0] = cz * nb[:, 0] - sz * nb[:, 1]
+        nrm[:, 1] = sz * nb[:, 0] + cz * nb[:, 1]
+        nrm[:, 2] = nb[:, 2]
+        normal[idx] = nrm
+    return obj
 
 
 def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
@@ -281,6 +344,7 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
             nv[axis] = sign
             normal[ok] = nv
 
+    obj = _trace_boxes(scene, o, d, t_best, kind, normal)
     label = np.zeros(n, dtype=np.uint8)
     cleaned = np.zeros(n, dtype=np.float32)
     assert t_top0 is not None
@@ -339,7 +403,7 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
             cleaned[top] = np.maximum(cleaned[top], _sample(cl, rows[~is_flash], cols[~is_flash]))
 
     p = (o[None, :] + np.where(np.isfinite(t_best), t_best, 0)[:, None] * d).astype(np.float32)
-    return _Hits(t=t_best, kind=kind, normal=normal, label=label, p=p, cleaned=cleaned)
+    return _Hits(t=t_best, kind=kind, normal=normal, label=label, p=p, cleaned=cleaned, obj=obj)
 
 
 # --- textures ----------------------------------------------------------------------------
@@ -582,12 +646,17 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
         xy_base[:, 0] = np.float32(T[0, 0]) * lx + np.float32(T[0, 1]) * ly + np.float32(T[0, 3])
         xy_base[:, 1] = np.float32(T[1, 0]) * lx + np.float32(T[1, 1]) * ly + np.float32(T[1, 3])
         albedo[tab] = _table_albedo(scene, xy_base, gsd)
-    prof = np.nonzero(kind >= TOP)[0]
+    prof = np.nonzero((kind >= TOP) & (kind <= INNER_WALL))[0]
     if prof.size:
         a, nv = _profile_albedo(scene, hits, prof)
         albedo[prof] = a
         normal = normal.copy()
         normal[prof] = nv
+    ob = np.nonzero(kind == OBJECT)[0]
+    if ob.size:
+        cols = np.stack([_srgb_to_linear(b.colour) for b in scene.table.boxes])
+        tex = 1 + 0.03 * _value_noise(hits.p[ob, 0], hits.p[ob, 1], 0.004, scene.seed + 13)
+        albedo[ob] = cols[hits.obj[ob].astype(np.intp) - 1] * tex[:, None]
     fl = np.nonzero(kind == FLASH)[0]
     if fl.size:
         c = _srgb_to_linear(scene.flash_colour)

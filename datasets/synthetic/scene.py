@@ -138,6 +138,17 @@ class TableItem:
 
 
 @dataclass
+class Box:
+    """A box lying on the table (a profile offcut, a tool case): its base-frame footprint
+    centre, yaw about z, size (length along its x, width, height) and colour (linear BGR)."""
+
+    centre_xy: Array
+    yaw: float
+    size: tuple[float, float, float]
+    colour: tuple[float, float, float]
+
+
+@dataclass
 class Table:
     style: str  # "plain" | "cluttered"
     colour: tuple[float, float, float]
@@ -146,6 +157,7 @@ class Table:
     seed: int  # drives the procedural mottling deterministically
     items: list[TableItem] = field(default_factory=list)
     gloss: float = 0.05
+    boxes: list[Box] = field(default_factory=list)  # solid things with height (cluttered)
 
 
 @dataclass
@@ -664,7 +676,7 @@ def sample_scene(
             [*(centre + rng.uniform(-1.2, 1.2, 2)), rng.uniform(1.2, 2.6)], dtype=np.float64
         )
         lights.append(Light(pos, float(rng.uniform(0.5, 1.0)), float(rng.uniform(0.02, 0.4))))
-    return FrameScene(
+    scene = FrameScene(
         profile_width=pw,
         profile_height=ph,
         outer_size=(W, H),
@@ -688,3 +700,47 @@ def sample_scene(
         inner_white=bool(rng.random() < 0.4),
         flash_relief=float(rng.uniform(0.3, 1.5)),
     )
+    if cluttered and rng.random() < 0.6:
+        _add_boxes(rng, scene, centre)
+    return scene
+
+
+def _add_boxes(rng: np.random.Generator, scene: FrameScene, centre: Array) -> None:
+    """1-2 boxes near the work area that do not touch the frame: offcuts of the same profile
+    (the nastiest distractor: same colour, same height, straight edges) or other objects."""
+    W, H = scene.outer_size
+    inner = max(lev.hi for lev in scene.all_levels)
+    for _ in range(int(rng.integers(1, 3))):
+        for _try in range(12):
+            offcut = rng.random() < 0.5
+            if offcut:
+                size = (
+                    float(rng.uniform(0.1, 0.5)),
+                    scene.profile_width * float(rng.uniform(0.9, 1.1)),
+                    scene.profile_height * float(rng.uniform(0.95, 1.05)),
+                )
+                colour = scene.albedo
+            else:
+                size = (
+                    float(rng.uniform(0.05, 0.3)),
+                    float(rng.uniform(0.03, 0.2)),
+                    float(rng.uniform(0.005, 0.12)),
+                )
+                v = rng.uniform(0.05, 0.9) * rng.uniform(0.8, 1.2, 3)
+                colour = _triple(np.clip(v, 0, 1))
+            c_xy = centre + rng.uniform(-0.45, 0.45, 2)
+            yaw = float(rng.uniform(0, np.pi))
+            # outline points of the footprint, tested against the frame's ring
+            u = np.linspace(-0.5, 0.5, 7)
+            U, V = np.meshgrid(u * size[0], u * size[1])
+            cy, sy = np.cos(yaw), np.sin(yaw)
+            pts = np.column_stack(
+                [U.ravel() * cy - V.ravel() * sy, U.ravel() * sy + V.ravel() * cy]
+            )
+            local = scene.base_to_local(np.column_stack([pts + c_xy, np.zeros(len(pts))]))
+            cr = np.minimum(
+                np.minimum(local[:, 0], W - local[:, 0]), np.minimum(local[:, 1], H - local[:, 1])
+            )
+            if np.all(cr < -0.01) or np.all(cr > inner + 0.01):
+                scene.table.boxes.append(Box(c_xy, yaw, size, colour))
+                break
