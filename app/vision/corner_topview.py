@@ -138,23 +138,26 @@ def top_view(camera: CameraModel, plane_z: float, res: float, source_scale: floa
     width = int(np.ceil((hi[0] - lo[0]) / res)) + 1
     height = int(np.ceil((hi[1] - lo[1]) / res)) + 1
     x0, y0 = float(lo[0]), float(hi[1])
-    jj, ii = np.meshgrid(np.arange(width), np.arange(height))
+    # The map is smooth: project a grid 4x sparser and interpolate (cv2.resize samples
+    # source pixel i at destination (i + 0.5)·4 − 0.5, so the sparse grid sits there).
+    f = 4
+    wc, hc = -(-width // f), -(-height // f)
+    jj, ii = np.meshgrid(np.arange(wc) * f + (f - 1) / 2, np.arange(hc) * f + (f - 1) / 2)
     grid = np.stack(
         [x0 + jj.ravel() * res, y0 - ii.ravel() * res, np.full(jj.size, plane_z)], axis=1
     )
     uv = camera.project_base(grid)
-    us = (uv[:, 0] + 0.5) / source_scale - 0.5
-    vs = (uv[:, 1] + 0.5) / source_scale - 0.5
+    us_c = ((uv[:, 0] + 0.5) / source_scale - 0.5).reshape(hc, wc)
+    vs_c = ((uv[:, 1] + 0.5) / source_scale - 0.5).reshape(hc, wc)
+    finite = np.isfinite(us_c) & np.isfinite(vs_c)
+    us_c = np.where(finite, us_c, -1e4).astype(np.float32)
+    vs_c = np.where(finite, vs_c, -1e4).astype(np.float32)
+    big = (wc * f, hc * f)
+    us = cv2.resize(us_c, big, interpolation=cv2.INTER_LINEAR)[:height, :width].ravel()
+    vs = cv2.resize(vs_c, big, interpolation=cv2.INTER_LINEAR)[:height, :width].ravel()
     ws, hs = camera.width / source_scale, camera.height / source_scale
     margin = 2.0
-    valid = (
-        np.isfinite(us)
-        & np.isfinite(vs)
-        & (us >= margin)
-        & (vs >= margin)
-        & (us <= ws - 1 - margin)
-        & (vs <= hs - 1 - margin)
-    )
+    valid = (us >= margin) & (vs >= margin) & (us <= ws - 1 - margin) & (vs <= hs - 1 - margin)
     us = np.where(valid, us, -10.0)
     vs = np.where(valid, vs, -10.0)
     view = TopView(
