@@ -6,30 +6,41 @@ intersections → back-projection), each made robust:
 1. **Undistort + rectify** in one remap to a metric top view of the plane z = Z (the profile's
    top face) at 2 mm per pixel, from the image downscaled by 2 (the coarse stage). There the
    top face has its true shape: outer edges at 90°, the seam at 45°, the width in millimetres.
-2. **Canny** with thresholds (1 ± 0.33)·M, M the median gradient magnitude of the pixels that
-   stand above the noise (the thesis takes the image median, which tracks brightness, not edge
-   contrast: a white frame on a light table gave thresholds above its own edges).
-3. **Hough** (standard, ρ–θ) lines, non-maximum suppressed, each refit by least squares to its
-   edge pixels.
+   Gradients are colour gradients (per pixel the channel with the largest one): a neutral
+   anthracite frame on a brown table has hardly any luminance edge.
+2. **Canny** with thresholds (1 ± 0.33)·M, M half the median gradient of the pixels standing
+   above the noise (the thesis takes the image's median intensity, which tracks brightness,
+   not edge contrast).
+3. **Hough** (ρ–θ) with each edge pixel voting only near its own gradient direction, so wall
+   bands, shadows and slotted tables do not make fans of false lines; at most 10 lines per 6°
+   of direction; each line refit by least squares to its edge pixels.
 4. **k-means on direction** in the doubled-angle embedding (cos 2θ, sin 2θ), which has no 0/π
    wrap; candidate edge pairs come from families 90° apart.
-5. **Hypotheses and geometry**: every pair of near-perpendicular lines and each of the four
-   quadrants at their intersection is a candidate corner. It is scored by edge support along
-   the two outer rays and its absence beyond the vertex (an outer edge ends at the corner, a
-   table line does not), the parallel inner edges at one common profile width in 58–122 mm,
-   the seam at 45°, and the side walls: a wall facing the camera shows in the top view as a
-   band outside the edge whose bottom line (on the table, z = 0) sits exactly where the
-   homothety about the camera's nadir puts it; a candidate that is itself such a wall bottom
-   has the real top edge at the predicted distance inside it and loses.
-6. **Sub-pixel refinement at full resolution**: along each chosen outer edge the strongest
-   intensity step is found along the projected edge normal to sub-pixel (parabola on the
-   derivative), the points are undistorted and a robust least-squares line is fitted;
-   the two lines' intersection is the vertex, checked against the 90° constraint on the plane.
-7. **Back-projection** of the vertex onto z = Z; the seam direction is the bisector of the two
-   refined edge directions on the plane, pointing into the frame.
+5. **Hypotheses and geometry**: every pair of near-perpendicular lines × the four quadrants at
+   their intersection is a candidate corner, scored by: edge support along the two outer rays
+   and its absence beyond the vertex (an outer edge ends at the corner, a table line does
+   not); parallel inner edges at one common profile width in 58–122 mm; the seam along the
+   45° diagonal and no seam behind the vertex or past the inner vertex; the side walls (a wall
+   facing the camera shows as a band outside the edge whose bottom line, on the table, sits
+   where the homothety about the camera's nadir puts it, D·Z/C_z outside; a candidate that is
+   itself such a wall bottom has the real edge that far inside it); the strips just inside
+   both edges having the top face's colour and the strips outside differing (a groove has the
+   same colour on both sides). A near-equal runner-up elsewhere lowers the confidence.
+6. **Full resolution**: across each outer edge the median colour profile (±24 px) shows every
+   step; the top face's edge is the outermost step with top-face colour inside and something
+   else outside (wall bottoms, shadows and table lines have wall, shadow or table inside), and
+   the wall prediction picks the top edge over a wall bottom of similar colour. Then the step
+   is located to sub-pixel along each normal (cubic interpolation, parabola on the derivative
+   of the colour projected on top-minus-outside), the points are undistorted and a robust
+   least-squares line is fitted. Both members must show the same top-face colour. The best
+   three hypotheses are tried in turn.
+7. **Intersection and back-projection**: the two lines' intersection (undistorted pixels) is
+   distorted back to ``corner_px`` and back-projected onto z = Z; the seam direction is the
+   bisector of the two edge directions on the plane, pointing into the frame.
 
-No corner rather than a wrong one: a weak best hypothesis, a close runner-up elsewhere, or a
-refinement that does not agree with the coarse stage raises :class:`NothingFoundError`.
+No corner rather than a wrong one: the confidence is a product of named factors (edge support,
+inner edges, edge fit, top-face colour, right angle, coarse/fine agreement, runner-up margin);
+below 0.35 :class:`NothingFoundError` names the weakest.
 """
 
 from __future__ import annotations
@@ -62,11 +73,11 @@ WIDTH_RANGE_M = (0.058, 0.122)  # profile widths searched (catalogue 60-120 mm p
 RAY_LENGTH_M = 0.20  # how far along each member edge support is measured
 VERTEX_GAP_M = 0.010  # skip this much next to the vertex (weld fin, bevel rounding)
 END_LENGTH_M = 0.040  # beyond the vertex an outer edge must be absent over this length
-MAX_LINES = 48
-PER_DIRECTION = 10
-MAX_HYPOTHESES = 30
+MAX_LINES = 48  # Hough lines kept ...
+PER_DIRECTION = 10  # ... at most this many within any 6° of direction
+MAX_HYPOTHESES = 30  # candidates kept after the vectorised first cut ...
 MAX_SCORED = 12  # ... of which this many get the expensive terms
-MAX_REFINE = 3  # hypotheses tried at full resolution before giving up  # fully scored after the vectorised first cut
+MAX_REFINE = 3  # hypotheses tried at full resolution before giving up
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
 # weights of the hypothesis score terms (edge supports are in [0, 1])
@@ -228,28 +239,6 @@ def _canny_thresholds(grad: _Gradients) -> tuple[float, float]:
     return 0.67 * m, 1.33 * m
 
 
-def _hough_lines(edges: NDArray[np.uint8], min_votes: int) -> list[Line2]:
-    raw = cv2.HoughLines(edges, 1, np.pi / 360, min_votes)
-    if raw is None:
-        return []
-    out: list[tuple[float, float]] = []
-    for rho, theta in raw[:, 0, :]:
-        # non-maximum suppression in (ρ, θ) with the ρ sign flip at θ = 0/π handled
-        dup = False
-        for r2, t2 in out:
-            dt = abs(theta - t2)
-            if (dt < np.deg2rad(3.0) and abs(rho - r2) < 4.0) or (
-                dt > np.pi - np.deg2rad(3.0) and abs(rho + r2) < 4.0
-            ):
-                dup = True
-                break
-        if not dup:
-            out.append((float(rho), float(theta)))
-        if len(out) >= MAX_LINES:
-            break
-    return [Line2.from_rho_theta(r, t) for r, t in out]
-
-
 def _diverse(peaks: list[tuple[Line2, int]]) -> list[Line2]:
     """The strongest lines, at most PER_DIRECTION of them within any 6° of direction: a
     slotted table or a ruler gives dozens of long parallel lines that would otherwise crowd
@@ -308,20 +297,6 @@ def _mean_support(
     if not np.any(ok):
         return 0.0, 0.0, 0
     return float(np.mean(np.abs(s[ok]))), float(np.mean(s[ok])), int(ok.sum())
-
-
-def _score_outer(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
-    n1 = hyp.d2  # the inward normal of edge 1 is along member 2, and vice versa
-    n2 = hyp.d1
-    gap = VERTEX_GAP_M / px
-    s1, sg1, _ = _mean_support(grad, hyp.vertex, hyp.d1, n1, gap, hyp.len1)
-    s2, sg2, _ = _mean_support(grad, hyp.vertex, hyp.d2, n2, gap, hyp.len2)
-    e1, _, c1 = _mean_support(grad, hyp.vertex, -hyp.d1, n1, gap, END_LENGTH_M / px)
-    e2, _, c2 = _mean_support(grad, hyp.vertex, -hyp.d2, n2, gap, END_LENGTH_M / px)
-    hyp.outer = min(s1, s2) * 0.6 + 0.4 * 0.5 * (s1 + s2)
-    hyp.end = max(e1 if c1 > 5 else 0.0, e2 if c2 > 5 else 0.0)
-    hyp.sign1 = float(np.sign(sg1))
-    hyp.sign2 = float(np.sign(sg2))
 
 
 def _score_inner(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
