@@ -33,6 +33,8 @@ from app.planning.validate import require_valid_geometry
 
 Array = NDArray[np.float64]
 
+_MIN_MOVE_M = 1e-5  # a lead or approach shorter than this is left out (not a move)
+
 
 def _normals_at(normals: ArrayLike, n_input: int, input_s: Array, stations: Array) -> Array:
     """Unit surface normals (M, 3) at the waypoint stations, from one normal or one per point."""
@@ -110,7 +112,6 @@ def cutting_waypoints(
         raise InputError(
             f"points: expected a path at least {config.min_length_m} m long, got {total:.2e} m"
         )
-    check_simple(p, "points")
     # normals follow the de-duplicated points
     nrm = np.asarray(normals, dtype=np.float64)
     if nrm.ndim == 2 and raw.ndim == 2 and nrm.shape[0] == raw.shape[0] and len(p) != len(raw):
@@ -118,18 +119,21 @@ def cutting_waypoints(
         nrm = nrm[np.concatenate([[True], step > 1e-9])]
     dense_step = min(config.spacing_m, config.dp_tolerance_m) / 4
     curve = smooth(p, config.noise_m, dense_step)
+    # on the smoothed curve: dense noisy input zigzags (and crosses itself) by a noise level,
+    # but a path that truly crosses or runs back over itself still does after smoothing
+    check_simple(curve.points, "points")
     keep = douglas_peucker(curve.points, config.dp_tolerance_m)
     pos, stations = subdivide(curve.points[keep], curve.s[keep], config.spacing_m)
     input_s = np.interp(curve.input_u, curve.u, curve.s)
     normals_at = _normals_at(nrm, len(p), input_s, np.clip(stations, 0.0, curve.length))
     speeds = _speeds(curve, stations, config)
     # lead-in / lead-out along the end tangents of the smoothed curve
-    if config.lead_in_m > 0:
+    if config.lead_in_m > _MIN_MOVE_M:
         pos = np.vstack([pos[0] - curve.tangents[0] * config.lead_in_m, pos])
         normals_at = np.vstack([normals_at[:1], normals_at])
         stations = np.concatenate([[-config.lead_in_m], stations])
         speeds = np.concatenate([[speeds[0]], speeds])
-    if config.lead_out_m > 0:
+    if config.lead_out_m > _MIN_MOVE_M:
         pos = np.vstack([pos, pos[-1] + curve.tangents[-1] * config.lead_out_m])
         normals_at = np.vstack([normals_at, normals_at[-1:]])
         stations = np.concatenate([stations, [curve.length + config.lead_out_m]])
@@ -189,7 +193,7 @@ def plan(points_m: ArrayLike, normals: ArrayLike, config: PlannerConfig | None =
         add(above_end, frames[-1:], cfg.transit_speed_mps, cfg.transit_accel_mps2, 0.0, False, -1)
 
     positions = np.concatenate(all_pos)
-    if cfg.approach_height_m == 0:
+    if cfg.approach_height_m <= _MIN_MOVE_M:
         # without an approach height the transit points coincide with the cut's ends
         keep = np.concatenate([[True], np.linalg.norm(np.diff(positions, axis=0), axis=1) > 1e-9])
     else:

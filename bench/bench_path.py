@@ -1,0 +1,156 @@
+"""Benchmark of the seam path: accuracy against true centerlines, speed, and the original
+algorithm on the same masks.
+
+  python -m bench.run_all --only path      (or: python -m bench.bench_path [OUT_DIR])
+
+Masks:
+- ``synthetic``: 100 masks from app.vision.seam_synth (curved, wavy, any angle, 7-20 px wide,
+  squeeze-out, breaks, loose blobs, cut by the border), 640x480, exact analytic centerlines.
+- ``wrist``: masks of the team's wrist-camera renderer (datasets.synthetic.wrist_set), with
+  its true centerlines, when that package is present (rendering takes ~1.5 s an image).
+
+Errors are distances from the truth's points over the middle 90 % of its arc length to the
+path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
+whose every such point is within 2 px; the endpoint error (the larger of the two ends'
+distances). ``ms`` is what the path reports (wall clock of centerline_from_mask); CPU ms is
+measured alongside because the benchmark machine is shared. The original algorithm
+(app.vision.path_literal: all pairs + index midpoints) takes about a second a mask, so it
+runs on every ``literal_every``-th mask; the speed ratio is measured on exactly those masks.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from app.vision.path_literal import literal_centerline
+from app.vision.seam_path import centerline_from_mask
+from app.vision.seam_synth import centerline_errors, point_to_polyline, random_seam
+
+SEED = 2026
+
+
+def _middle(truth: np.ndarray, middle: float = 0.9) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(truth, axis=0), axis=1)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    lo, hi = (1 - middle) / 2 * s[-1], (1 + middle) / 2 * s[-1]
+    return truth[(s >= lo) & (s <= hi)]
+
+
+def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> dict[str, Any]:
+    dists: list[np.ndarray] = []
+    per_max: list[float] = []
+    endpoint: list[float] = []
+    ms: list[float] = []
+    cpu_ms: list[float] = []
+    failures = 0
+    lit_d: list[np.ndarray] = []
+    lit_s: list[float] = []
+    ours_s_same: list[float] = []
+    for k, (mask, truth) in enumerate(cases):
+        c0 = time.process_time()
+        try:
+            seam = centerline_from_mask(mask)
+        except Exception as exc:  # a benchmark counts failures, it does not stop on them
+            failures += 1
+            print(f"[path] mask {k}: {type(exc).__name__}: {exc}", file=sys.stderr)
+            continue
+        cpu_ms.append((time.process_time() - c0) * 1e3)
+        ms.append(seam.ms)
+        d = point_to_polyline(_middle(truth), seam.centerline_px)
+        dists.append(d)
+        per_max.append(float(d.max()))
+        endpoint.append(centerline_errors(seam.centerline_px, truth)["endpoint"])
+        if literal_every and k % literal_every == 0:
+            t0 = time.perf_counter()
+            lit = literal_centerline(mask)
+            lit_s.append(time.perf_counter() - t0)
+            ours_s_same.append(seam.ms / 1e3)
+            lit_d.append(point_to_polyline(_middle(truth), lit))
+    pooled = np.concatenate(dists) if dists else np.array([np.nan])
+    out: dict[str, Any] = {
+        "masks": len(cases),
+        "failures": failures,
+        "mean_px": round(float(pooled.mean()), 4),
+        "p95_px": round(float(np.percentile(pooled, 95)), 4),
+        "max_px_worst_mask": round(float(np.max(per_max)), 3),
+        "max_px_median_mask": round(float(np.median(per_max)), 3),
+        "share_masks_all_within_2px": round(float(np.mean(np.array(per_max) <= 2.0)), 3),
+        "endpoint_px_median": round(float(np.median(endpoint)), 3),
+        "endpoint_px_p95": round(float(np.percentile(endpoint, 95)), 3),
+        "ms_median": round(float(np.median(ms)), 3),
+        "ms_p95": round(float(np.percentile(ms, 95)), 3),
+        "ms_max": round(float(np.max(ms)), 3),
+        "cpu_ms_median": round(float(np.median(cpu_ms)), 3),
+    }
+    if lit_s:
+        lp = np.concatenate(lit_d)
+        out["original"] = {
+            "masks": len(lit_s),
+            "mean_px": round(float(lp.mean()), 4),
+            "p95_px": round(float(np.percentile(lp, 95)), 4),
+            "s_median": round(float(np.median(lit_s)), 3),
+            "ours_ms_median_same_masks": round(float(np.median(ours_s_same)) * 1e3, 3),
+            "speed_ratio_median": round(float(np.median(lit_s) / np.median(ours_s_same)), 1),
+        }
+    return out
+
+
+def synthetic_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        s = random_seam(rng)
+        out.append((s.mask, s.centerline_px))
+    return out
+
+
+def wrist_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Masks and true centerlines of the team's wrist renderer; [] when it is absent."""
+    try:
+        from datasets.synthetic.wrist_set import wrist_sample
+    except ImportError:
+        return []
+    out = []
+    k = 0
+    while len(out) < n and k < 3 * n:
+        _, _, rec = wrist_sample(seed, k, negative=False)
+        k += 1
+        truth = np.asarray(rec["centerline_px"], dtype=np.float64)
+        if rec["negative"] or len(truth) < 10:
+            continue
+        out.append((rec["mask"].astype(np.uint8) * 255, truth))
+    return out
+
+
+def main(
+    out_dir: Path | str = "bench/results",
+    n_synthetic: int = 100,
+    n_wrist: int = 40,
+    literal_every: int = 10,
+) -> dict[str, Any]:
+    """Run the benchmark; returns the figures (bench.run_all writes them as JSON)."""
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    result: dict[str, Any] = {"seed": SEED}
+    t0 = time.perf_counter()
+    result["synthetic"] = _score(synthetic_cases(n_synthetic), literal_every)
+    result["synthetic"]["render_s"] = round(time.perf_counter() - t0, 1)
+    if n_wrist > 0:
+        t0 = time.perf_counter()
+        cases = wrist_cases(n_wrist)
+        if cases:
+            result["wrist"] = _score(cases, literal_every)
+            result["wrist"]["render_s"] = round(time.perf_counter() - t0, 1)
+        else:
+            result["wrist"] = "datasets.synthetic.wrist_set not available"
+    return result
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(main(sys.argv[1] if len(sys.argv) > 1 else "bench/results"), indent=2))

@@ -1,0 +1,170 @@
+"""Seam centerline from a mask: accuracy on masks with exact centerlines, edge cases, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.errors import InputError, NothingFoundError
+from app.vision.path_literal import literal_centerline
+from app.vision.seam_contour import binarize
+from app.vision.seam_ends import farthest_pair, farthest_pair_brute
+from app.vision.seam_path import centerline_from_mask, centerline_to_base
+from app.vision.seam_synth import centerline_errors, random_seam, straight_seam
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.integers(3, 300),
+    st.floats(0.05, 20.0),
+    st.integers(0, 2**31 - 1),
+)
+def test_farthest_pair_matches_all_pairs(n: int, aspect: float, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pts = rng.normal(size=(n, 2)) * [aspect, 1.0]
+    i, j, d = farthest_pair(pts)
+    assert d == pytest.approx(farthest_pair_brute(pts)[2], abs=1e-9)
+    assert np.linalg.norm(pts[i] - pts[j]) == pytest.approx(d)
+
+
+def test_farthest_pair_collinear_and_tiny() -> None:
+    line = np.stack([np.arange(10.0), 2 * np.arange(10.0)], axis=1)
+    i, j, d = farthest_pair(line)
+    assert {i, j} == {0, 9}
+    assert farthest_pair(np.zeros((1, 2)))[2] == 0.0
+
+
+def test_straight_seam_golden() -> None:
+    """Pins the path of a fixed diagonal strip (tips at the given points)."""
+    s = straight_seam((100.3, 200.7), (500.2, 262.1), 12.0)
+    seam = centerline_from_mask(s.mask)
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["mean"] < 0.08 and err["max"] < 0.25
+    assert err["endpoint"] < 1.0
+    assert seam.length_px == pytest.approx(np.hypot(399.9, 61.4), abs=1.0)
+    assert seam.width_px == pytest.approx(12.0, abs=0.3)
+    # golden: ordered from the end with smaller v, 1 px apart
+    np.testing.assert_allclose(seam.centerline_px[0], [100.3, 200.7], atol=1.0)
+    np.testing.assert_allclose(seam.centerline_px[-1], [500.2, 262.1], atol=1.0)
+    steps = np.linalg.norm(np.diff(seam.centerline_px, axis=0), axis=1)
+    np.testing.assert_allclose(steps, steps.mean(), atol=2e-3)
+    assert steps.mean() == pytest.approx(1.0, abs=0.01)
+    assert seam.pieces == 1 and not seam.touches_border and seam.blobs_ignored == []
+    # pinned values: a change here is a change of the method, say why when you update them
+    assert len(seam.centerline_px) == 406
+    assert seam.length_px == pytest.approx(404.835, abs=2e-3)
+    golden = [[100.5036, 200.8319], [199.2176, 215.824], [297.9021, 230.9704], [396.5534, 246.3311]]
+    np.testing.assert_allclose(seam.centerline_px[[0, 100, 200, 300]], golden, atol=2e-3)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_random_seams_accuracy(seed: int) -> None:
+    """Curved, wavy, any angle, 7-20 px, with the random extras; targets of the issue."""
+    s = random_seam(np.random.default_rng(1000 + seed))
+    seam = centerline_from_mask(s.mask)
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["mean"] < 0.3, err
+    assert err["p95"] < 1.2, err
+    assert err["max"] < 2.0, err
+
+
+def test_squeeze_out_bulge_does_not_pull_the_path() -> None:
+    s = random_seam(
+        np.random.default_rng(7), squeeze_out=True, breaks=False, blobs=0, cut_by_border=False
+    )
+    err = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
+    assert err["max"] < 2.0 and err["mean"] < 0.3, err
+
+
+def test_break_is_bridged() -> None:
+    s = random_seam(
+        np.random.default_rng(3), squeeze_out=False, breaks=True, blobs=0, cut_by_border=False
+    )
+    seam = centerline_from_mask(s.mask)
+    assert seam.pieces == 2
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["max"] < 2.0, err
+
+
+def test_loose_blobs_are_reported_not_followed() -> None:
+    s = random_seam(
+        np.random.default_rng(11), squeeze_out=False, breaks=False, blobs=2, cut_by_border=False
+    )
+    seam = centerline_from_mask(s.mask)
+    assert len(seam.blobs_ignored) == 2
+    assert all({"area_px", "centroid_px", "reason"} <= set(b) for b in seam.blobs_ignored)
+    assert centerline_errors(seam.centerline_px, s.centerline_px)["max"] < 2.0
+
+
+def test_seam_cut_by_the_border_ends_at_the_edge() -> None:
+    s = straight_seam((300.0, 240.0), (700.0, 300.0), 10.0)
+    seam = centerline_from_mask(s.mask)
+    assert seam.touches_border
+    end = seam.centerline_px[np.argmax(seam.centerline_px[:, 0])]
+    assert end[0] == pytest.approx(639.5, abs=0.6)
+    assert centerline_errors(seam.centerline_px, s.centerline_px)["max"] < 0.5
+
+
+def test_holes_are_filled() -> None:
+    s = straight_seam((100.0, 100.0), (400.0, 300.0), 16.0)
+    mask = s.mask.copy()
+    mask[198:202, 248:252] = 0  # a hole in the middle of the strip
+    seam = centerline_from_mask(mask)
+    assert seam.holes_filled == 1
+    assert centerline_errors(seam.centerline_px, s.centerline_px)["max"] < 0.5
+
+
+def test_not_binary_and_empty_masks_are_input_errors() -> None:
+    grey = (np.arange(480 * 640) % 5 * 40).astype(np.uint8).reshape(480, 640)
+    with pytest.raises(InputError, match="2 levels"):
+        centerline_from_mask(grey)
+    with pytest.raises(InputError, match="only the level 0"):
+        centerline_from_mask(np.zeros((480, 640), np.uint8))
+    with pytest.raises(InputError, match="only the level 255"):
+        centerline_from_mask(np.full((48, 64), 255, np.uint8))
+    colour = np.zeros((48, 64, 3), np.uint8)
+    colour[..., 0] = 255
+    with pytest.raises(InputError, match="colour"):
+        binarize(colour)
+
+
+def test_too_small_or_round_blobs_are_nothing_found() -> None:
+    mask = np.zeros((480, 640), np.uint8)
+    mask[100:104, 100:104] = 255
+    with pytest.raises(NothingFoundError, match="no seam"):
+        centerline_from_mask(mask)
+    yy, xx = np.mgrid[:480, :640]
+    disk = (((xx - 300) ** 2 + (yy - 200) ** 2) < 30**2).astype(np.uint8) * 255
+    with pytest.raises(NothingFoundError, match="elongation"):
+        centerline_from_mask(disk)
+
+
+def test_centerline_to_base_round_trip() -> None:
+    from calibration.camera import CameraModel
+    from calibration.se3 import invert, make_transform, transform_points
+
+    K = np.array([[600.0, 0, 320], [0, 600.0, 240], [0, 0, 1]])
+    flange_from_camera = make_transform(np.eye(3), [0.0, 0.05, 0.1])
+    cam = CameraModel(640, 480, K, [-0.05, 0.01, 0, 0, 0], flange_from_camera=flange_from_camera)
+    down = np.diag([1.0, -1.0, -1.0])  # flange z pointing at the table
+    base_from_flange = make_transform(down, [0.45, -0.1, 0.5])
+    plane_z = 0.0828
+    truth = np.stack([np.linspace(0.40, 0.50, 20), np.linspace(-0.12, -0.07, 20)], axis=1)
+    truth = np.column_stack([truth, np.full(20, plane_z)])
+    camera_from_base = invert(base_from_flange @ flange_from_camera)
+    uv = cam.project(transform_points(camera_from_base, truth))
+    back = centerline_to_base(uv, cam, base_from_flange, plane_z)
+    np.testing.assert_allclose(back, truth, atol=1e-6)
+    with pytest.raises(InputError, match="flange_from_camera"):
+        centerline_to_base(uv, cam.with_pose(), base_from_flange, plane_z)
+
+
+def test_literal_algorithm_runs_and_is_coarser() -> None:
+    s = straight_seam((50.0, 50.0), (150.0, 90.0), 9.0, size=(200, 150))
+    lit = literal_centerline(s.mask)
+    err = centerline_errors(lit, s.centerline_px)
+    assert err["mean"] < 2.0  # it does find the strip
+    ours = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
+    assert ours["mean"] < err["mean"]
