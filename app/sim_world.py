@@ -27,8 +27,15 @@ def _rz(theta: float, t_xy: Array) -> Array:
 
 
 class SimWorld:
-    def __init__(self, seed: int, tool_radius_m: float, cluttered: bool | None = None) -> None:
+    def __init__(
+        self,
+        seed: int,
+        tool_radius_m: float,
+        cluttered: bool | None = None,
+        clean_tolerance_m2: float = 0.3e-6,
+    ) -> None:
         self.seed = seed
+        self.clean_tolerance_m2 = clean_tolerance_m2
         self.tool_radius_m = tool_radius_m
         self.cluttered = cluttered
         self.scene: FrameScene | None = None
@@ -74,7 +81,7 @@ class SimWorld:
         truth = self.current_scene().corner_truth(corner_index)
         out: dict[str, Any] = {
             "residual_flash_mm2": round(truth.flash_area_m2 * 1e6, 3),
-            "clean": not truth.flash_present,
+            "clean": truth.flash_area_m2 <= self.clean_tolerance_m2,
             "residual_passes": sum(p.kind == "residual" for p in executed),
         }
         seam = [p.points for p in executed if p.kind == "seam" and len(p.points)]

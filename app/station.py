@@ -64,7 +64,12 @@ class Station:
         if config.sim is not None:
             from app.sim_world import SimWorld
 
-            self.world = SimWorld(config.sim.seed, config.sim.tool_radius_m, config.sim.cluttered)
+            self.world = SimWorld(
+                config.sim.seed,
+                config.sim.tool_radius_m,
+                config.sim.cluttered,
+                config.sim.clean_tolerance_mm2 * 1e-6,
+            )
         self.robot = make_robot(config.robot)
         self.tool = make_tool(config.tool)
         if hasattr(self.robot, "tool_state_source"):

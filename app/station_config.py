@@ -101,6 +101,9 @@ class SimWorldConfig(Config):
     # Radius of the cleaning tool's cut in the simulated flash (m).
     tool_radius_m: float = Field(0.0035, gt=0, le=0.02)
     cluttered: bool | None = None
+    # A corner counts as clean when less flash than this is left (mm^2): 0.3 mm^2 is under
+    # 2x2 wrist-camera pixels at the working height, too small for any camera to find.
+    clean_tolerance_mm2: float = Field(0.3, ge=0)
 
 
 class StationConfig(Config):
