@@ -264,3 +264,23 @@ def test_odd_poses_render_without_error() -> None:
     assert np.median(side.image[np.isinf(side.depth)]) == 0  # black sky (blur bleeds a bit)
     below = rd.render(scene, cam, looking_down(np.array([0.5, 0.0, -0.5])))
     assert np.all(below.surface == rd.NONE) and not below.seam_mask.any()
+
+
+def test_box_on_the_table_is_hit_at_its_top() -> None:
+    from datasets.synthetic.cameras import looking_down
+    from datasets.synthetic.scene import Box
+
+    scene = sample_scene(np.random.default_rng(3), cluttered=False)
+    outer = scene.corner_truth(scene.target_corner).outer_vertex_base
+    away = outer[:2] - 0.15 * scene.corner_truth(scene.target_corner).seam_direction_base
+    scene.table.boxes = [Box(away, 0.3, (0.06, 0.04, 0.05), (0.2, 0.5, 0.8))]
+    cam = wrist_camera()
+    T = looking_down(np.array([*away, 0.3]), yaw=0.7)
+    out = rd.render(scene, cam, T)
+    v, u = int(round(cam.cy)), int(round(cam.cx))
+    assert out.surface[v, u] == rd.OBJECT
+    assert out.depth[v, u] == pytest.approx(0.25, abs=1e-3)
+    # the box's footprint: 6 x 4 cm at 0.25 m with f = 900 px is ~ 216 x 144 px of top face
+    z = out.depth * rd.image_rays(cam)[:, 2].reshape(480, 640)  # distance along the axis
+    top = (out.surface == rd.OBJECT) & (np.abs(z - 0.25) < 1e-4)
+    assert top.sum() == pytest.approx(0.06 * 0.04 * (900 / 0.25) ** 2, rel=0.05)
