@@ -1,4 +1,5 @@
-"""The fixed-camera corner locator on scenes from the team renderer.
+"""The fixed-camera corner locator: a golden output on a shipped image, and accuracy on
+scenes from the team renderer.
 
 Rendering costs a few seconds per image, so the module renders four scenes once: three from
 the fixed-camera data set generator (seed 515) and one whose frame edges run exactly along the
@@ -7,15 +8,19 @@ base axes (top-view directions at 0 and π/2: the wrap of undirected angles).
 
 from __future__ import annotations
 
+import json
 import time
+from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 import pytest
 
 from app.errors import InputError, NothingFoundError
 from app.vision.corner_locator import CornerResult, draw_corner, locate_corner
 from calibration.camera import CameraModel
+from calibration.camera_io import load_camera
 
 SEED = 515
 
@@ -58,14 +63,21 @@ def _error_mm(res: CornerResult, rec: dict[str, Any]) -> float:
     return float(np.linalg.norm(res.corner_base_m[:2] - np.asarray(rec["corner_base_m"][:2])) * 1e3)
 
 
-def test_golden_plain_scene(scenes) -> None:
-    image, camera, rec = scenes["plain0"]
+GOLDEN = Path(__file__).parent / "data_corner_golden"
+
+
+def test_golden_fixed_image() -> None:
+    """A shipped rendering (JPEG, so it stays fixed while the renderer evolves): the locator's
+    output is pinned; re-pin only for an intended change of the locator."""
+    image = cv2.imread(str(GOLDEN / "image.jpg"), cv2.IMREAD_COLOR)
+    camera = load_camera(GOLDEN / "camera.yaml")
+    rec = json.loads((GOLDEN / "truth.json").read_text())
     res = locate_corner(image, camera, rec["plane_z"])
-    # pinned output of this build on this rendered image (re-pin if the renderer changes)
-    assert np.allclose(res.corner_px, [745.3833, 473.9649], atol=0.02)
-    assert _error_mm(res, rec) < 0.3
+    assert np.allclose(res.corner_px, [697.7724, 430.4710], atol=0.02)
+    assert np.allclose(res.corner_base_m[:2], [0.5029375, 0.0279077], atol=2e-5)
+    assert np.allclose(res.seam_direction_base, [-0.599759, 0.800181], atol=1e-4)
     assert res.corner_base_m[2] == pytest.approx(rec["plane_z"], abs=1e-9)
-    assert np.dot(res.seam_direction_base, rec["seam_direction_base"]) > np.cos(np.deg2rad(0.5))
+    assert _error_mm(res, rec) < 0.3
     assert 0.9 <= res.confidence <= 1.0
     assert set(res.to_json()) >= {"corner_px", "corner_base_m", "seam_direction_base", "confidence"}
 
