@@ -678,6 +678,19 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
     reach = 2.0 * scene.profile_height
     inner_edge = max(lev.hi for lev in scene.all_levels)
     shadow_candidates = low_all[(cr_low > -reach) & (cr_low < inner_edge + reach)]
+    # boxes on the table: their pose in frame coordinates and the table points they can shade
+    box_shadow = []
+    frame_yaw = float(np.arctan2(scene.base_from_frame[1, 0], scene.base_from_frame[0, 0]))
+    for box in scene.table.boxes:
+        c_local = scene.base_to_local([*box.centre_xy, 0.0]).astype(np.float32)
+        yaw = box.yaw - frame_yaw
+        r_max = 0.5 * float(np.hypot(box.size[0], box.size[1])) + 2.0 * box.size[2]
+        dx_, dy_ = p[low_all, 0] - c_local[0], p[low_all, 1] - c_local[1]
+        near_box = low_all[dx_ * dx_ + dy_ * dy_ < r_max * r_max]
+        if near_box.size:
+            box_shadow.append(
+                (box, c_local, np.float32(np.cos(yaw)), np.float32(np.sin(yaw)), near_box)
+            )
     # component arrays: elementwise maths on contiguous 1-D arrays is ~3x faster than on (N, 3)
     px, py, pz = (np.ascontiguousarray(p[:, k]) for k in range(3))
     nx, ny, nz = (np.ascontiguousarray(normal[:, k]) for k in range(3))
@@ -718,6 +731,22 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
                     o_ = np.clip(0.5 + inside / pen, 0, 1) * (tt > 1e-6)
                     occl = np.maximum(occl, o_)
             ndl[low] *= 1 - occl
+        for box, c_local, cb, sb, near_box in box_shadow:
+            # the same soft test against the box's footprint at two heights
+            q0 = p[near_box]
+            lvx, lvy, lvz = lp[0] - q0[:, 0], lp[1] - q0[:, 1], lp[2] - q0[:, 2]
+            occl = np.zeros(near_box.size, dtype=np.float32)
+            for frac in (0.4, 0.999):
+                zz = box.size[2] * frac
+                tt = (zz - q0[:, 2]) / lvz
+                qx = q0[:, 0] + tt * lvx - c_local[0]
+                qy = q0[:, 1] + tt * lvy - c_local[1]
+                bx = cb * qx + sb * qy
+                by = -sb * qx + cb * qy
+                inside = np.minimum(box.size[0] / 2 - np.abs(bx), box.size[1] / 2 - np.abs(by))
+                pen = np.maximum(light.size * (zz - q0[:, 2]) / (lp[2] - zz), 2e-4)
+                occl = np.maximum(occl, np.clip(0.5 + inside / pen, 0, 1) * (tt > 1e-6))
+            ndl[near_box] *= 1 - occl
         light_sum += ndl * falloff
         hx, hy, hz = lx + vx, ly + vy, lz + vz
         ndh = np.maximum(nx * hx + ny * hy + nz * hz, 0)
