@@ -8,14 +8,15 @@ with ``camera.project_base`` lands on the pixel where it is rendered. A rasteris
 pinhole projection followed by a remap would only approximate that.
 
 Pipeline per image:
-1. Rays through every pixel centre (distortion inverted by fixed-point iteration).
+1. Rays through every pixel centre (distortion inverted by Newton's method).
 2. Closed-form hits with the table plane, each level's top face and its outer/inner walls (walls
-   facing away from the camera are culled); the flash height field is intersected by two
-   fixed-point steps on its height. The nearest hit wins.
+   facing away from the camera are culled), and boxes on the table (slab method); the flash
+   height field is intersected by three fixed-point steps on its height. The nearest hit wins.
 3. Shading: albedo (profile colour, wood grain on foils, grooves, weld line, table texture
    raster), normals (bevels, groove flanks, flash slopes), point lights with distance falloff,
-   Blinn specular, shadows of the frame on the table, contact occlusion, vignetting.
-4. Pixels whose 3x3 neighbourhood changes surface, groove or flash label are re-rendered with
+   Blinn specular, soft shadows of the frame and boxes on the table, contact occlusion,
+   vignetting.
+4. Pixels whose 4-neighbourhood changes surface, groove or flash label are re-rendered with
    3x3 sub-samples, so edges carry their sub-pixel position in their grey level and the seam
    mask is the >50 % coverage of the flash.
 5. Optics and sensor: Gaussian blur, exposure, gamma, shot and read noise (random only when an
@@ -373,7 +374,7 @@ def _trace(scene: FrameScene, o: Array, d: F32) -> _Hits:
         idx = near[sel]
         if idx.size == 0:
             continue
-        # intersect the height field: z = ph + h(s, n), two fixed-point steps
+        # intersect the height field: z = ph + h(s, n), three fixed-point steps
         tt = t_top0[idx]
         hh = np.zeros(idx.size, dtype=np.float32)
         for _ in range(3):
@@ -779,7 +780,8 @@ def _shade(scene: FrameScene, hits: _Hits, d: F32, gsd: float) -> F32:
 
 def _keys(hits: _Hits, scene: FrameScene) -> NDArray[np.int32]:
     """An id that changes across every edge the supersampling must resolve: surface kind,
-    flash label, and groove / weld-line bands on the top face."""
+    flash label, and groove bands on the top face (weld lines, wall lines and textures are
+    left to the texture's own smoothness)."""
     key = hits.kind.astype(np.int32) * 16 + hits.label.astype(np.int32)
     top = np.nonzero(hits.kind == TOP)[0]
     if top.size:
