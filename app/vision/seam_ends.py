@@ -25,7 +25,7 @@ def farthest_pair(points: Array) -> tuple[int, int, float]:
     if len(p) < 2:
         return 0, 0, 0.0
     try:
-        hull = ConvexHull(p).vertices  # counter-clockwise, no repeated vertex
+        hull = ConvexHull(p).vertices  # counter-clockwise, no repeated vertex (qhull)
     except (QhullError, ValueError):
         centred = p - p.mean(axis=0)
         axis = np.linalg.svd(centred, full_matrices=False)[2][0]

@@ -182,8 +182,13 @@ def _refine(
     label: NDArray[np.bool_],
     opts: PathOptions,
     width_hint: float,
+    robust: bool = True,
 ) -> tuple[Array, Array]:
-    """One round of cross-strip pairing. Returns the new centerline and per-station widths."""
+    """One round of cross-strip pairing. Returns the new centerline and per-station widths.
+
+    ``robust``: guard against bulges on one side (see _robust_mid); the last round needs it,
+    earlier ones only have to bring the spine near the centre.
+    """
     h = opts.spacing_px
     s_spine = arc_length(spine)
     tangent, normal = _frames(spine)
@@ -224,7 +229,9 @@ def _refine(
     w_med = float(np.median(width))
     tol = max(0.8, 0.1 * w_med)
     mid = (d1 + d2) / 2
-    if np.any(width - gaussian_filter1d(width, max(6.0, 1.5 * w_med) / h, mode="nearest") > tol):
+    if robust and np.any(
+        width - gaussian_filter1d(width, max(6.0, 1.5 * w_med) / h, mode="nearest") > tol
+    ):
         seg = spine[lo : hi + 1]
         sigma_ref = max(20.0, 3.0 * w_med) / h
         ref = np.stack([gaussian_filter1d(seg[:, i], sigma_ref, mode="nearest") for i in (0, 1)], 1)
@@ -372,9 +379,12 @@ def strip_centerline(ol: Outline, opts: PathOptions, rough: bool = False) -> _St
         line, tips = _extend_to_outline(spine, ol, w_est)
         return _Strip(centerline=resample(line, h), width=w_est, tips=tips)
     width = np.array([w_est])
-    for _ in range(opts.iterations):
+    for round_ in range(opts.iterations):
         grown = _extend_straight(resample(spine, h), 1.5 * float(np.median(width)) + 2.0, h)
-        spine, width = _refine(grown, ol, outline_tangent, label, opts, float(np.median(width)))
+        last = round_ == opts.iterations - 1
+        spine, width = _refine(
+            grown, ol, outline_tangent, label, opts, float(np.median(width)), robust=last
+        )
     med_width = float(np.median(width))
     line, tips = _extend_to_outline(spine, ol, med_width)
     return _Strip(centerline=resample(line, h), width=med_width, tips=tips)

@@ -32,7 +32,7 @@ def test_farthest_pair_matches_all_pairs(n: int, aspect: float, seed: int) -> No
 def test_farthest_pair_collinear_and_tiny() -> None:
     line = np.stack([np.arange(10.0), 2 * np.arange(10.0)], axis=1)
     i, j, d = farthest_pair(line)
-    assert {i, j} == {0, 9}
+    assert {i, j} == {0, 9} and d == pytest.approx(np.hypot(9, 18))
     assert farthest_pair(np.zeros((1, 2)))[2] == 0.0
 
 
