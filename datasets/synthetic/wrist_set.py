@@ -7,7 +7,8 @@ Layout (contract in DESIGN.md)::
                             annotation also "centerline_px" [[u, v], ...] and "mm_per_px"
 
 About 15 % of the images are cleaned corners (no flash: either never flashed, or flash removed by
-a pass along its centerline so knife traces remain) and carry no annotation. About 60 % are JPEG
+a pass along its centerline so knife traces remain) and carry no annotation; about 10 % are
+seen after an imperfect pass (a short or narrow cut), annotated with the flash that is left. About 60 % are JPEG
 with quality 60-95. Image k is drawn from ``default_rng([seed, index])``.
 """
 
@@ -30,6 +31,7 @@ from datasets.synthetic.render import Rendered, render
 from datasets.synthetic.scene import FrameScene, Light, sample_scene
 
 NEGATIVE_FRACTION = 0.15
+PARTLY_CLEANED_FRACTION = 0.12  # positives seen after an imperfect pass: what is left is the seam
 JPEG_FRACTION = 0.6
 MIN_MASK_PX = 30  # a seam sliver smaller than this at the image border is not annotated
 
@@ -64,6 +66,16 @@ def wrist_sample(
         for off in np.linspace(-0.004, 0.004, 5):
             nrm = np.array([-d[1], d[0], 0.0]) * off
             scene.remove_flash(ext + nrm, 0.0025)
+    partly_cleaned = False
+    if not negative and rng.random() < PARTLY_CLEANED_FRACTION:
+        # after a pass that missed some: a narrow or short cut leaves edges or a stretch of flash
+        line = scene.corner_truth(corner).seam_centerline_base
+        n_pts = len(line)
+        a = int(rng.integers(0, n_pts // 2))
+        b = int(rng.integers(a + n_pts // 4, n_pts + 1))
+        offset = rng.uniform(-0.001, 0.001, 2)
+        scene.remove_flash(line[a:b] + np.array([*offset, 0.0]), float(rng.uniform(0.001, 0.0025)))
+        partly_cleaned = True
     lights = list(scene.lights)
     if rng.random() < 0.5:  # a ring light beside the lens
         pos = T[:3, 3] + rng.uniform(-0.05, 0.05, 3)
@@ -81,6 +93,7 @@ def wrist_sample(
         "corner_index": corner,
         "negative": bool(negative or mask.sum() < MIN_MASK_PX),
         "never_flashed": never_flashed,
+        "partly_cleaned": partly_cleaned,
         "centerline_px": uv[inside].tolist(),
         "mm_per_px": mm_per_px_at(camera, T, scene.profile_height),
         "colour": scene.colour,
@@ -127,6 +140,7 @@ def write_wrist_set(
                 "mm_per_px": rec["mm_per_px"],
                 "corner_index": rec["corner_index"],
                 "negative": rec["negative"],
+                "partly_cleaned": rec["partly_cleaned"],
                 "colour": rec["colour"],
                 "profile_width_m": rec["profile_width_m"],
                 "base_from_camera": rec["base_from_camera"],
