@@ -284,3 +284,21 @@ def test_box_on_the_table_is_hit_at_its_top() -> None:
     z = out.depth * rd.image_rays(cam)[:, 2].reshape(480, 640)  # distance along the axis
     top = (out.surface == rd.OBJECT) & (np.abs(z - 0.25) < 1e-4)
     assert top.sum() == pytest.approx(0.06 * 0.04 * (900 / 0.25) ** 2, rel=0.05)
+
+
+def test_default_wrist_pose_centres_the_seam_and_points_the_tool_down() -> None:
+    scene = sample_scene(np.random.default_rng(8), clean=True)
+    cam = wrist_camera()
+    T = wrist_view_pose(scene, 3, camera=cam)
+    t = scene.corner_truth(3)
+    mid = (t.outer_vertex_base + t.inner_vertex_base) / 2
+    uv = cam.project(transform_points(invert(T), mid))
+    assert uv == pytest.approx([cam.cx, cam.cy], abs=1e-6)
+    # image x runs along the seam, from the outer vertex to the inner one
+    a, b = cam.project(
+        transform_points(invert(T), np.stack([t.outer_vertex_base, t.inner_vertex_base]))
+    )
+    assert b[0] > a[0] and abs(b[1] - a[1]) < 1e-6 * abs(b[0] - a[0]) + 1e-6
+    # the flange that carries this camera points its tool axis straight down
+    base_from_flange = T @ invert(cam.flange_from_camera)
+    assert base_from_flange[:3, 2] == pytest.approx([0, 0, -1])
