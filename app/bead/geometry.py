@@ -15,7 +15,7 @@ from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter
 
 from app.bead.preprocess import keep_largest_cluster, voxel_grid_filter
-from app.bead.surface import Raster, SurfaceModel, fit_surface, robust_sigma
+from app.bead.surface import Frame, Raster, SurfaceModel, fit_surface, principal_frame, robust_sigma
 from app.errors import NothingFoundError
 
 Array = NDArray[np.float64]
@@ -63,6 +63,35 @@ def isolated_points(points: Array, spacing: float, k: int = 3, factor: float = 3
     return dist[:, k] > factor * spacing
 
 
+TALL_M = 8e-3  # beyond this off the dominant plane a point is other geometry, not bead
+
+
+def _frame_for(points: Array) -> tuple[Frame, Mask]:
+    """The chart's frame, and which points are other geometry standing far off the part.
+
+    Normally the principal plane (PCA). When that plane stands more than 60° off the cloud's
+    dominant plane (RANSAC, Open3D) holding at least 30 % of the points, the cloud is no
+    height field over its principal plane — a tube standing on a plate, welded round its
+    foot — so the chart is the dominant plane and what stands over TALL_M off it is left out.
+    """
+    import open3d as o3d
+
+    frame = principal_frame(points)
+    none = np.zeros(len(points), dtype=bool)
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
+    (a, b, c, d), inliers = cloud.segment_plane(0.5e-3, 3, 200)
+    n = np.array([a, b, c]) / np.linalg.norm([a, b, c])
+    if len(inliers) < 0.3 * len(points) or abs(float(n @ frame.axes[2])) > np.cos(np.deg2rad(60)):
+        return frame, none
+    dist = points @ n + d / np.linalg.norm([a, b, c])
+    other = np.abs(dist) > TALL_M
+    base = principal_frame(points[inliers])
+    axes = base.axes.copy()
+    if axes[2] @ n < 0:
+        axes[1:] *= -1
+    return Frame(origin=base.origin, axes=axes), other
+
+
 def analyse(points: Array, smooth_px: int = 3) -> CloudGeometry:
     """Fit the part and measure every point against it (points in metres, input order)."""
     if len(points) < 50:
@@ -73,7 +102,10 @@ def analyse(points: Array, smooth_px: int = 3) -> CloudGeometry:
     part = keep_largest_cluster(vox, eps=eps, min_points=4)
     if len(part) < 50:
         raise NothingFoundError("no connected part surface in the cloud")
-    fit = fit_surface(vox[part])
+    frame, other = _frame_for(vox[part])
+    if other.any():  # geometry standing far off the base part (a tube on a plate) is not bead
+        part = part[~other]
+    fit = fit_surface(vox[part], frame=frame)
     model = fit.model
     uvw = model.uvw(points)
     uv = uvw[:, :2]
