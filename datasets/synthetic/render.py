@@ -865,7 +865,7 @@ def render(
         vig_k, exposure, wb, blur, noise, lut = 2.0, 1.0, np.ones(3), 0.5, 0.0, _GAMMA_LUT
     else:
         vig_k = rng.uniform(0.0, 4.0)
-        exposure = rng.uniform(0.7, 1.3)
+        exposure = rng.uniform(0.75, 1.12)
         wb = rng.uniform(0.93, 1.07, 3)
         # optics: mostly sharp, sometimes out of focus (a close-up's shallow depth of field)
         blur = rng.uniform(0.3, 1.0) if rng.random() < 0.8 else rng.uniform(1.0, 1.7)
@@ -876,7 +876,16 @@ def render(
         )
     if blur_sigma is not None:
         blur = blur_sigma
-    img = img * (cos_field**vig_k)[..., None] * (exposure * wb).astype(np.float32)
+    img = img * (cos_field**vig_k)[..., None] * wb.astype(np.float32)
+    # auto exposure, as a camera would: the brightest 0.5 % of the image lands near 92 % of
+    # full scale (times the random exposure error), so a white profile under a close light
+    # does not clip; bounded so a dark scene is not lifted into noise
+    # (metered without the flash, so cleaning it does not change the exposure of the next look)
+    lum = img[::7, ::7].max(axis=2)
+    metered = lum[hits.kind.reshape(h, w)[::7, ::7] != FLASH]
+    bright = float(np.percentile(metered, 99.5)) if metered.size else 1.0
+    gain = float(np.clip(1.25 * 0.92 / max(bright, 1e-6), 0.25, 4.0)) * exposure
+    img *= np.float32(gain)
     # tone: the white profile under direct light maps near 0.9 before gamma
     img = lut[(np.clip(img * np.float32(1 / 1.25), 0, 1) * 4095).astype(np.int16)]
     if blur > 0:
