@@ -38,6 +38,6 @@ def segment_points(
 
     from models.bead.build import load_weights
 
-    torch.set_num_threads(min(2, torch.get_num_threads()))
+    torch.set_num_threads(1)  # 2 threads spin-wait on the shared CPU: 25x slower (measured)
     model = load_weights(weights or DEFAULT_WEIGHTS)
     return pointnet_labels(pf, model), pf

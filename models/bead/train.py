@@ -22,12 +22,12 @@ from models.bead.dataset import FeatureSet
 @dataclass
 class TrainConfig:
     minutes: float = 12.0
-    batch: int = 8
-    points: int = 8192
+    batch: int = 6
+    points: int = 4096
     lr: float = 2e-3
     weight_decay: float = 1e-4
     seed: int = 0
-    threads: int = 2
+    threads: int = 1  # 2 threads ran 25x slower on the shared, oversubscribed CPU (measured)
     eval_every_s: float = 240.0
 
 

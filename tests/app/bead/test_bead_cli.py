@@ -63,24 +63,53 @@ def test_plan_contract(scene_file, tmp_path: Path) -> None:
 
 def test_bad_inputs_exit_codes(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     np.save(tmp_path / "empty.npy", np.zeros((0, 3)))
-    assert main(["bead", "plan", str(tmp_path / "empty.npy"), "--out", str(tmp_path / "a.json")]) == 2
+    assert (
+        main(["bead", "plan", str(tmp_path / "empty.npy"), "--out", str(tmp_path / "a.json")]) == 2
+    )
     pts = make_bead_scene(4, patch_mm=40).points
     pts[10] = np.nan
     np.save(tmp_path / "nan.npy", pts)
-    assert main(["bead", "segment", str(tmp_path / "nan.npy"), "--out", str(tmp_path / "a.npy")]) == 2
+    assert (
+        main(["bead", "segment", str(tmp_path / "nan.npy"), "--out", str(tmp_path / "a.npy")]) == 2
+    )
     assert "NaN" in capsys.readouterr().err
     write_points(tmp_path / "mm.ply", make_bead_scene(4, patch_mm=40).points * 1e3)
-    code = main(["bead", "plan", str(tmp_path / "mm.ply"), "--units", "m", "--out", str(tmp_path / "b.json")])
+    code = main(
+        [
+            "bead",
+            "plan",
+            str(tmp_path / "mm.ply"),
+            "--units",
+            "m",
+            "--out",
+            str(tmp_path / "b.json"),
+        ]
+    )
     assert code == 2 and "units" in capsys.readouterr().err
     assert not (tmp_path / "a.json").exists() and not (tmp_path / "b.json").exists()
 
 
-def test_no_bead_exits_3_without_a_toolpath(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_no_bead_exits_3_without_a_toolpath(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     rng = np.random.default_rng(0)
     uv = rng.uniform(-0.03, 0.03, (14000, 2))
-    pts = np.column_stack([uv, 0.3 + rng.normal(0, 0.1e-3, len(uv))]) + [0.5, 0.0, 0.0]
+    pts = np.column_stack([uv, 0.3 + rng.normal(0, 0.1e-3, len(uv))]) + np.array([0.5, 0.0, 0.0])
     write_points(tmp_path / "plate.ply", pts)
     out = tmp_path / "plan.json"
-    assert main(["bead", "plan", str(tmp_path / "plate.ply"), "--method", "classical", "--out", str(out)]) == 3
+    assert (
+        main(
+            [
+                "bead",
+                "plan",
+                str(tmp_path / "plate.ply"),
+                "--method",
+                "classical",
+                "--out",
+                str(out),
+            ]
+        )
+        == 3
+    )
     assert "error" in json.loads(capsys.readouterr().out)
     assert not out.exists() and not out.with_suffix(".script").exists()

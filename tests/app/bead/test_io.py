@@ -15,7 +15,7 @@ def _patch(n: int = 4000, seed: int = 0) -> np.ndarray:
     """An 80 mm square patch sampled ~1.3 mm apart, in metres, far from the origin."""
     rng = np.random.default_rng(seed)
     uv = rng.uniform(-0.04, 0.04, size=(n, 2))
-    return np.column_stack([uv, 0.002 * np.sin(uv[:, 0] * 50)]) + [0.5, -0.2, 0.3]
+    return np.column_stack([uv, 0.002 * np.sin(uv[:, 0] * 50)]) + np.array([0.5, -0.2, 0.3])
 
 
 @pytest.mark.parametrize("suffix", [".ply", ".pcd", ".xyz", ".npy"])
@@ -66,7 +66,7 @@ def test_nan_empty_and_missing_files(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found"):
         load_cloud(tmp_path / "missing.pcd")
     (tmp_path / "cloud.stl").write_text("solid x")
-    with pytest.raises(InputError, match="expected a .ply"):
+    with pytest.raises(InputError, match=r"expected a \.ply"):
         load_cloud(tmp_path / "cloud.stl")
 
 
@@ -74,7 +74,7 @@ def test_nan_in_a_ply_is_reported_not_dropped(tmp_path: Path) -> None:
     pts = _patch()
     pts[3, 1] = np.nan
     write_points(tmp_path / "nan.ply", pts)
-    with pytest.raises(InputError, match="NaN|header says"):
+    with pytest.raises(InputError, match=r"NaN|header says"):
         load_cloud(tmp_path / "nan.ply")
 
 

@@ -63,7 +63,9 @@ def test_height_of_an_analytic_bead() -> None:
 
 @settings(max_examples=40)
 @given(st.floats(0.05e-3, 4e-3), st.floats(0.2e-3, 1e-3))
-def test_grinding_layers_remove_at_most_the_cut_and_end_on_the_surface(hmax: float, cut: float) -> None:
+def test_grinding_layers_remove_at_most_the_cut_and_end_on_the_surface(
+    hmax: float, cut: float
+) -> None:
     height = hmax * (0.5 + 0.5 * np.sin(np.linspace(0, 3, 50)) ** 2)
     layers = grinding_layers(height, cut)
     prev = height

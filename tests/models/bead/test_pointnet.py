@@ -35,7 +35,7 @@ def test_weights_round_trip_weights_only(tmp_path: Path) -> None:
 def test_a_few_steps_lower_the_loss() -> None:
     from datasets.synthetic.bead_scene import make_bead_scene
 
-    torch.set_num_threads(2)
+    torch.set_num_threads(1)
     torch.manual_seed(0)
     scene = make_bead_scene(5, patch_mm=45)
     f = compute_features(scene.points).features
