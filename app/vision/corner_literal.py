@@ -87,7 +87,13 @@ def locate_corner_literal(
         raise NothingFoundError("the cluster lines do not intersect")
     start_und = np.mean(points, axis=0)
     corner_px = camera.distort_pixels(start_und[None])[0]
-    if not np.all(np.isfinite(corner_px)):
+    if not np.all(np.isfinite(corner_px)) or np.abs(start_und).max() > 1e5:
         raise NothingFoundError("the start point is outside the lens model")
-    corner_base = back_project_to_plane(camera, corner_px[None], camera.base_from_camera, plane_z)
+    try:
+        corner_base = back_project_to_plane(
+            camera, corner_px[None], camera.base_from_camera, plane_z
+        )
+    except InputError:
+        # the averaged intersections can land far outside the image, where the ray misses
+        raise NothingFoundError("the start point's ray does not reach the plane") from None
     return LiteralResult(corner_px=corner_px, corner_base_m=corner_base[0], lines=mean_lines)

@@ -80,6 +80,7 @@ MAX_SCORED = 12  # ... of which this many get the expensive terms
 MAX_REFINE = 3  # hypotheses tried at full resolution before giving up
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
+MAX_OFF_COLOUR = 0.10  # of the top face's first 55 mm, at most this much may be other colour
 # weights of the hypothesis score terms (edge supports are in [0, 1])
 INNER_W = 0.8
 SEAM_W = 0.5
@@ -699,6 +700,7 @@ class _EdgeFit:
     shift_px: float  # where the chosen step lies from the coarse edge (+ inward)
     top_colour: Array  # median colour of the top face beside this edge (BGR)
     contrast: float  # |top colour - colour outside the edge|
+    off_colour: float  # fraction of the band inside the edge that is not top-face colour
 
 
 def _cross_profiles(
@@ -733,7 +735,7 @@ def _choose_step(
     pos = offsets[1:-1]
     peak = (d >= np.roll(d, 1)) & (d >= np.roll(d, -1))
     peak[[0, -1]] = False
-    floor = max(0.2 * float(d.max()), 1.0)
+    floor = max(0.28 * float(d.max()), 1.0)  # ramps (soft shadows, vignetting) make weak maxima
     cand = np.flatnonzero(peak & (d > floor))
     if cand.size == 0:
         return 0.0, profile[0], False
@@ -830,6 +832,17 @@ def _refine_edge(
     ref_s = _cross_profiles(bgr_f, uv_mid, nrm, ref_off * float(np.median(scale))).reshape(-1, 3)
     ref = np.median(ref_s, axis=0).astype(np.float64)
     shift, outside, matched = _choose_step(prof, offsets, ref, band_px)
+    contrast = float(np.linalg.norm(ref - outside))
+    # The top face is one colour from the edge inward (grooves are a few mm at most): a wall
+    # band or a shadow inside the chosen step means the step was not the top face's edge.
+    band_px_in = min(0.8 * width_m, 0.055) * 1e3 * float(np.median(scale))
+    inner_off = np.arange(shift + 3.0, shift + band_px_in, 1.0)
+    if inner_off.size > 5:
+        p_in = np.median(_cross_profiles(bgr_f, uv, nrm, inner_off), axis=0)
+        dev = np.linalg.norm(p_in - ref, axis=1)
+        off_colour = float(np.mean(dev > max(0.35 * contrast, 12.0)))
+    else:
+        off_colour = 1.0
     cdir = ref - outside
     if np.linalg.norm(cdir) < 1e-3:
         return None
@@ -851,7 +864,7 @@ def _refine_edge(
         uv = camera.distort_pixels(foot)
         lo, hi = -1.5, 1.5
     assert line is not None
-    return _EdgeFit(line, und[inl], frac, matched, shift, ref, float(np.linalg.norm(ref - outside)))
+    return _EdgeFit(line, und[inl], frac, matched, shift, ref, contrast, off_colour)
 
 
 @dataclass
@@ -884,6 +897,8 @@ def _refine_hypothesis(
         if fit is None:
             return None
         fits.append(fit)
+    if max(fits[0].off_colour, fits[1].off_colour) > MAX_OFF_COLOUR:
+        return None
     # one top face: both members must show the same colour beside their edges
     differ = float(np.linalg.norm(fits[0].top_colour - fits[1].top_colour))
     if differ > max(0.5 * max(fits[0].contrast, fits[1].contrast), 15.0):
