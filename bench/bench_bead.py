@@ -52,12 +52,12 @@ def path_metrics(
 
 def _plan_timed(path: Path, method: str) -> tuple[Any, Any, np.ndarray, float]:
     from app.bead.io import load_cloud
-    from app.bead.plan import PlanSettings, grinding_toolpath, trace_bead
+    from app.bead.plan import PlanSettings, grinding_toolpath, thin_for_planning, trace_bead
     from models.bead.infer import segment_points
 
     t = time.perf_counter()
     cloud = load_cloud(path)
-    labels, pf = segment_points(cloud.points, weights=WEIGHTS, method=method)
+    labels, pf = segment_points(thin_for_planning(cloud.points), weights=WEIGHTS, method=method)
     plan = trace_bead(pf.geometry, labels)
     tp = grinding_toolpath(plan, PlanSettings())
     return plan, tp, labels, time.perf_counter() - t

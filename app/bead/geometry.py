@@ -78,8 +78,12 @@ def _frame_for(points: Array) -> tuple[Frame, Mask]:
 
     frame = principal_frame(points)
     none = np.zeros(len(points), dtype=bool)
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(points))
-    (a, b, c, d), inliers = cloud.segment_plane(0.5e-3, 3, 200)
+    sub = points[:: max(1, len(points) // 5000)]  # RANSAC needs no more than a few thousand
+    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sub))
+    (a, b, c, d), inl = cloud.segment_plane(0.5e-3, 3, 150)
+    inliers = np.flatnonzero(
+        np.abs(points @ np.array([a, b, c]) + d) < 0.5e-3 * np.linalg.norm([a, b, c])
+    )
     n = np.array([a, b, c]) / np.linalg.norm([a, b, c])
     if len(inliers) < 0.3 * len(points) or abs(float(n @ frame.axes[2])) > np.cos(np.deg2rad(60)):
         return frame, none
@@ -98,8 +102,12 @@ def analyse(points: Array, smooth_px: int = 3) -> CloudGeometry:
         raise NothingFoundError(f"only {len(points)} points: too few to fit a part surface")
     vox, inverse = voxel_grid_filter(points, FIT_VOXEL)
     # DBSCAN on the voxel means keeps the part and drops stray points and specks.
-    eps = 4 * FIT_VOXEL
-    part = keep_largest_cluster(vox, eps=eps, min_points=4)
+    # DBSCAN on coarser voxels (cost grows with point count; the part is one blob at 1.5 mm).
+    coarse, to_coarse = voxel_grid_filter(vox, 2.5 * FIT_VOXEL)
+    big = keep_largest_cluster(coarse, eps=4 * 2.5 * FIT_VOXEL, min_points=3)
+    in_big = np.zeros(len(coarse), dtype=bool)
+    in_big[big] = True
+    part = np.flatnonzero(in_big[to_coarse])
     if len(part) < 50:
         raise NothingFoundError("no connected part surface in the cloud")
     frame, other = _frame_for(vox[part])

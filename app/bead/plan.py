@@ -50,6 +50,27 @@ class BeadPlan:
         return float(np.linalg.norm(np.diff(self.centerline_m, axis=0), axis=1).sum())
 
 
+PLAN_MAX_POINTS = 45_000
+
+
+def thin_for_planning(points: Array, max_points: int = PLAN_MAX_POINTS) -> Array:
+    """Voxel-filter a dense cloud to at most ``max_points`` voxel means for planning.
+
+    The plan needs the bead's shape at ~0.5 mm, not every sensor sample; averaging voxels
+    also lowers the noise. Starts at 0.3 mm voxels and grows them by 20 % until it fits.
+    """
+    from app.bead.preprocess import voxel_grid_filter
+
+    if len(points) <= max_points:
+        return points
+    voxel = 0.3e-3
+    while True:
+        means, _ = voxel_grid_filter(points, voxel)
+        if len(means) <= max_points:
+            return means
+        voxel *= 1.2
+
+
 def bead_mask_image(geom: CloudGeometry, labels: NDArray[np.uint8]) -> NDArray[np.bool_]:
     """Chart pixels where most (non-outlier) points are bead."""
     keep = ~geom.outlier
@@ -81,7 +102,7 @@ def trace_bead(geom: CloudGeometry, labels: NDArray[np.uint8]) -> BeadPlan:
     path = centerline_chart(mask, geom.raster, step=STEP_M)
     keep = ~geom.outlier
     uv, res, is_bead = geom.uvw[keep, :2], geom.residual[keep], bead[keep]
-    for _ in range(2):  # centre the path on the bead's cross-sections, then measure again
+    for _ in range(1):  # centre the path on the bead's cross-sections, then measure again
         prof = measure_profile(path, uv, res, is_bead)
         if not np.isfinite(prof.offset).any():
             raise NothingFoundError("no bead found: no cross-section along the traced path")

@@ -59,7 +59,12 @@ def run(args: argparse.Namespace) -> int:
 
     from models.bead.infer import segment_points
 
-    labels, pf = segment_points(cloud.points, weights=args.weights, method=args.method)
+    points = cloud.points
+    if args.action == "plan":
+        from app.bead.plan import thin_for_planning
+
+        points = thin_for_planning(points)
+    labels, pf = segment_points(points, weights=args.weights, method=args.method)
     t_seg = time.perf_counter() - t0
     if args.action == "segment":
         atomic_write(out, lambda tmp: np.save(tmp, labels.astype(np.uint8)))
@@ -104,7 +109,8 @@ def run(args: argparse.Namespace) -> int:
         "units_source": cloud.units_source,
         "frame": "cloud (input) frame, metres",
         "points": len(cloud),
-        "bead_points": int(labels.sum()),
+        "points_planned": len(points),
+        "bead_points_planned": int(labels.sum()),
         "segmenter": args.method,
         "centerline_m": plan.centerline_m.tolist(),
         "height_m": plan.height_m.tolist(),
