@@ -82,7 +82,10 @@ class PathOptions:
     outline_sigma_px: float = 0.7  # smoothing before marching squares
     offset_sigma_px: float = 2.0  # smoothing of the centre offset along the path
     iterations: int = 2  # rounds of cross-strip re-pairing (a third changes < 0.01 px)
-    join_gap_px: float = 40.0  # longest break between pieces of one seam that is bridged
+    join_gap_px: float = 40.0  # longest break bridged to a short blob (direction unknown)
+    # longest break bridged between elongated pieces that line up: flash can be missing over
+    # a long stretch (a partly cleaned seam), and the path should still follow the whole seam
+    join_long_gap_px: float = 250.0
     join_angle_deg: float = 25.0  # pieces must line up to within this
 
 
@@ -156,6 +159,7 @@ class _Strip:
     centerline: Array
     width: float
     tips: tuple[bool, bool]  # whether each end was found on the outline (not guessed)
+    stub: bool = False  # a short blob: its direction is not known
 
 
 def _sides(ol: Outline) -> tuple[Array, Array, NDArray[np.bool_]]:
@@ -379,12 +383,9 @@ def strip_centerline(ol: Outline, opts: PathOptions, rough: bool = False) -> _St
         line, tips = _extend_to_outline(spine, ol, w_est)
         return _Strip(centerline=resample(line, h), width=w_est, tips=tips)
     width = np.array([w_est])
-    for round_ in range(opts.iterations):
+    for _ in range(opts.iterations):
         grown = _extend_straight(resample(spine, h), 1.5 * float(np.median(width)) + 2.0, h)
-        last = round_ == opts.iterations - 1
-        spine, width = _refine(
-            grown, ol, outline_tangent, label, opts, float(np.median(width)), robust=last
-        )
+        spine, width = _refine(grown, ol, outline_tangent, label, opts, float(np.median(width)))
     med_width = float(np.median(width))
     line, tips = _extend_to_outline(spine, ol, med_width)
     return _Strip(centerline=resample(line, h), width=med_width, tips=tips)
@@ -449,10 +450,19 @@ def _join(pieces: list[_Strip], opts: PathOptions) -> tuple[Array, int, list[tup
                 dist = float(np.linalg.norm(cand[0] - tip))
                 ahead = middle - anchor
                 reach = float(np.linalg.norm(ahead))
-                if dist > opts.join_gap_px or reach < 1e-9:
+                if reach < 1e-9 or float(np.dot(ahead / reach, out_dir)) < cos_max:
                     continue
-                if float(np.dot(ahead / reach, out_dir)) < cos_max:
+                if dist > (opts.join_gap_px if other.stub else opts.join_long_gap_px):
                     continue
+                if dist > opts.join_gap_px:
+                    # a long gap: the piece itself must run along the line, and start near
+                    # the line's extension (not just lie somewhere ahead)
+                    own = cand[-1] - cand[0]
+                    own /= max(float(np.linalg.norm(own)), 1e-12)
+                    gap = cand[0] - anchor
+                    lateral = abs(float(gap[0] * out_dir[1] - gap[1] * out_dir[0]))
+                    if float(np.dot(own, out_dir)) < cos_max or lateral > max(2 * w, 0.15 * dist):
+                        continue
                 if best is None or dist < best[0]:
                     c_anchor, ic = _point_back(cand, min(w, arc_length(cand)[-1] / 3), False)
                     if at_end:
