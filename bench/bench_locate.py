@@ -6,8 +6,10 @@ Renders 100 fresh plain-table and 100 cluttered-table scenes with the team rende
 (``datasets.synthetic.fixed_set``, seeds below, a randomised camera per image) once into
 OUT_DIR/locate_cache/, then runs both locators on every image with ``--plane-z`` the true
 profile height. Reported per table: located %, mean / median / max error (mm, on the plane,
-located corners only), wrong corners (> 10 mm off: worse than none), ms per frame (one
-thread; the robust locator's time includes building the top-view map of each image's camera).
+located corners only), wrong corners (> 10 mm off: worse than none), ms per frame: CPU time
+of the process with OpenCV on one thread (the one-core budget; on a shared machine wall time
+is also given), the robust locator's including the top-view map of each image's camera.
+Run with OMP_NUM_THREADS=1 so numpy's BLAS stays on one core too.
 """
 
 from __future__ import annotations
@@ -38,7 +40,9 @@ def _render_cache(root: Path, table: str, n: int, seed: int) -> Path:
     return d
 
 
-def _summary(errors: list[float | None], times_ms: list[float]) -> dict[str, Any]:
+def _summary(
+    errors: list[float | None], times_ms: list[float], cpu_ms: list[float]
+) -> dict[str, Any]:
     found = np.array([e for e in errors if e is not None], dtype=np.float64)
     n = len(errors)
     return {
@@ -48,8 +52,9 @@ def _summary(errors: list[float | None], times_ms: list[float]) -> dict[str, Any
         "median_mm": round(float(np.median(found)), 3) if found.size else None,
         "max_mm": round(float(found.max()), 3) if found.size else None,
         "wrong_gt_10mm": int((found > WRONG_MM).sum()),
-        "ms_per_frame_median": round(float(np.median(times_ms)), 1) if times_ms else None,
-        "ms_per_frame_max": round(float(np.max(times_ms)), 1) if times_ms else None,
+        "cpu_ms_per_frame_median": round(float(np.median(cpu_ms)), 1) if cpu_ms else None,
+        "cpu_ms_per_frame_p95": round(float(np.percentile(cpu_ms, 95)), 1) if cpu_ms else None,
+        "wall_ms_per_frame_median": round(float(np.median(times_ms)), 1) if times_ms else None,
     }
 
 
@@ -63,13 +68,15 @@ def evaluate(set_dir: Path, limit: int | None = None) -> dict[str, Any]:
     from app.vision.corner_locator import locate_corner
     from calibration.camera_io import load_camera
 
-    cv2.setNumThreads(1)
+    cv2.setNumThreads(1)  # one core
     truth = json.loads((set_dir / "truth.json").read_text())["images"][:limit]
     rows = []
     err_r: list[float | None] = []
     err_l: list[float | None] = []
     t_r: list[float] = []
     t_l: list[float] = []
+    c_r: list[float] = []
+    c_l: list[float] = []
     for rec in truth:
         image = cv2.imread(str(set_dir / rec["file"]), cv2.IMREAD_COLOR)
         camera = load_camera(set_dir / rec["camera"])
@@ -77,7 +84,7 @@ def evaluate(set_dir: Path, limit: int | None = None) -> dict[str, Any]:
         true_xy = np.asarray(rec["corner_base_m"][:2])
         row: dict[str, Any] = {"file": rec["file"], "colour": rec.get("colour")}
         corner_topview._CACHE.clear()  # each image's camera: count the map in its time
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             res = locate_corner(image, camera, z)
             e: float | None = float(np.linalg.norm(res.corner_base_m[:2] - true_xy) * 1e3)
@@ -86,19 +93,25 @@ def evaluate(set_dir: Path, limit: int | None = None) -> dict[str, Any]:
             e = None
             row["robust_error"] = str(exc)
         t_r.append(1e3 * (time.perf_counter() - t0))
+        c_r.append(1e3 * (time.process_time() - c0))
         err_r.append(e)
         row["robust_mm"] = None if e is None else round(e, 3)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         try:
             lit = locate_corner_literal(image, camera, z)
             el: float | None = float(np.linalg.norm(lit.corner_base_m[:2] - true_xy) * 1e3)
         except NothingFoundError:
             el = None
         t_l.append(1e3 * (time.perf_counter() - t0))
+        c_l.append(1e3 * (time.process_time() - c0))
         err_l.append(el)
         row["literal_mm"] = None if el is None else round(el, 3)
         rows.append(row)
-    return {"robust": _summary(err_r, t_r), "literal": _summary(err_l, t_l), "rows": rows}
+    return {
+        "robust": _summary(err_r, t_r, c_r),
+        "literal": _summary(err_l, t_l, c_l),
+        "rows": rows,
+    }
 
 
 def main(out_dir: Path | str, n: int = N_SCENES) -> dict[str, Any]:
