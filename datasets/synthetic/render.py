@@ -43,7 +43,20 @@ NONE, TABLE, FLASH, TOP, LEDGE, OUTER_WALL, INNER_WALL, OBJECT = 0, 1, 2, 3, 4, 
 SUBSAMPLES = 3  # per axis, for edge pixels
 # linear radiance (0..1 in 4096 steps) to display value 0..255: gamma 2.2
 _SRGB8_TO_LINEAR = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
-_GAMMA_LUT = (np.linspace(0.0, 1.0, 4096, dtype=np.float32) ** (1 / 2.2) * 255.0).astype(np.float32)
+
+
+def _tone_lut(gamma: float) -> F32:
+    """Display value 0..255 for exposure-scaled radiance 0..2 (4096 steps): linear up to 0.85
+    of full scale, then a soft shoulder (highlights such as white flash on a dark foil keep
+    some gradation instead of clipping flat), then gamma."""
+    x = np.linspace(0.0, 2.0, 4096, dtype=np.float32)
+    knee = np.float32(0.85)
+    y = np.where(x <= knee, x, knee + (1 - knee) * (1 - np.exp(-(x - knee) / (1 - knee))))
+    out: F32 = (np.clip(y, 0, 1) ** (1 / gamma) * 255.0).astype(np.float32)
+    return out
+
+
+_GAMMA_LUT = _tone_lut(2.2)
 
 
 @dataclass
@@ -832,6 +845,11 @@ def render(
     gsd = med_t / camera.fx
     rad = _shade(scene, hits, d, gsd)
     label = hits.label.copy()
+    # what the exposure meter sees: pixel centres on a sparse grid, flash and knife traces
+    # excluded (so cleaning does not change the exposure of the next look)
+    meter_idx = (np.arange(0, h, 7)[:, None] * w + np.arange(0, w, 7)[None, :]).ravel()
+    meter_idx = meter_idx[(hits.kind[meter_idx] != FLASH) & (hits.cleaned[meter_idx] == 0)]
+    meter = rad[meter_idx].copy()
 
     # supersample edge pixels
     key = _keys(hits, scene).reshape(h, w)
@@ -871,23 +889,19 @@ def render(
         blur = rng.uniform(0.3, 1.0) if rng.random() < 0.8 else rng.uniform(1.0, 1.7)
         noise = rng.uniform(0.5, 3.5)
         gamma = rng.uniform(1.8, 2.6)
-        lut = (np.linspace(0.0, 1.0, 4096, dtype=np.float32) ** (1 / gamma) * 255.0).astype(
-            np.float32
-        )
+        lut = _tone_lut(gamma)
     if blur_sigma is not None:
         blur = blur_sigma
     img = img * (cos_field**vig_k)[..., None] * wb.astype(np.float32)
-    # auto exposure, as a camera would: the brightest 0.5 % of the image lands near 92 % of
+    # auto exposure, as a camera would: the brightest 0.5 % of the image lands at the knee (85 %) of
     # full scale (times the random exposure error), so a white profile under a close light
     # does not clip; bounded so a dark scene is not lifted into noise
-    # (metered without the flash, so cleaning it does not change the exposure of the next look)
-    lum = img[::7, ::7].max(axis=2)
-    metered = lum[hits.kind.reshape(h, w)[::7, ::7] != FLASH]
+    metered = (meter * wb.astype(np.float32)).max(axis=1) * cos_field.ravel()[meter_idx] ** vig_k
     bright = float(np.percentile(metered, 99.5)) if metered.size else 1.0
-    gain = float(np.clip(1.25 * 0.92 / max(bright, 1e-6), 0.25, 4.0)) * exposure
+    gain = float(np.clip(1.25 * 0.85 / max(bright, 1e-6), 0.25, 4.0)) * exposure
     img *= np.float32(gain)
     # tone: the white profile under direct light maps near 0.9 before gamma
-    img = lut[(np.clip(img * np.float32(1 / 1.25), 0, 1) * 4095).astype(np.int16)]
+    img = lut[(np.clip(img * np.float32(1 / 2.5), 0, 1) * 4095).astype(np.int16)]
     if blur > 0:
         img = cv2.GaussianBlur(img, (0, 0), blur)
     if rng is not None and noise > 0:
