@@ -38,7 +38,8 @@ def _middle(truth: np.ndarray, middle: float = 0.9) -> np.ndarray:
     seg = np.linalg.norm(np.diff(truth, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     lo, hi = (1 - middle) / 2 * s[-1], (1 + middle) / 2 * s[-1]
-    return truth[(s >= lo) & (s <= hi)]
+    out: np.ndarray = truth[(s >= lo) & (s <= hi)]
+    return out
 
 
 def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> dict[str, Any]:
@@ -115,7 +116,7 @@ def wrist_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]
         from datasets.synthetic.wrist_set import wrist_sample
     except ImportError:
         return []
-    out = []
+    out: list[tuple[np.ndarray, np.ndarray]] = []
     k = 0
     while len(out) < n and k < 3 * n:
         _, _, rec = wrist_sample(seed, k, negative=False)

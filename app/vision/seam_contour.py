@@ -76,7 +76,8 @@ def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint
             f"{source}: expected a binary mask with background 0 and seam pixels, got only "
             f"the level {level}"
         )
-    return seam.astype(np.uint8)
+    out: NDArray[np.uint8] = seam.astype(np.uint8)
+    return out
 
 
 @dataclass(frozen=True)
@@ -103,7 +104,7 @@ def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
     holes = np.bincount(parents[parents >= 0], minlength=len(contours))
     out: list[Component] = []
     for idx in np.flatnonzero(parents < 0):
-        c = contours[idx]
+        c = contours[int(idx)]
         x, y, w, h = cv2.boundingRect(c)
         crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
         cv2.drawContours(crop, [c], -1, 1, thickness=cv2.FILLED, offset=(pad - x, pad - y))
@@ -202,7 +203,9 @@ def outline(
     if sigma > 0:
         # Replicating the edge lets a strip the image cuts run on straight past the border,
         # so the smoothing does not round the cut; inside the image the margin is background.
-        sub = cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        sub = np.asarray(
+            cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE), np.float32
+        )
     field = np.zeros(crop.shape, np.float32)
     field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
     # Outside the image the field is 0; the 0.5 level then crosses halfway between the last

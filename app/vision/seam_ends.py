@@ -33,8 +33,8 @@ def farthest_pair(points: Array) -> tuple[int, int, float]:
         i, j = int(np.argmin(proj)), int(np.argmax(proj))
         return i, j, float(np.linalg.norm(p[i] - p[j]))
     # plain floats: the sweep is a short scalar loop, and numpy indexing would dominate it
-    xs = p[hull, 0].tolist()
-    ys = p[hull, 1].tolist()
+    xs: list[float] = p[hull, 0].tolist()
+    ys: list[float] = p[hull, 1].tolist()
     m = len(xs)
 
     def area2(i: int, j: int, k: int) -> float:  # twice the triangle's area, unsigned

@@ -340,7 +340,8 @@ def _trim(line: Array, length: float) -> Array:
     if s[-1] <= 2.5 * length:
         return line
     keep = (s >= length) & (s <= s[-1] - length)
-    return line[keep]
+    out: Array = line[keep]
+    return out
 
 
 def _extend_straight(line: Array, length: float, spacing: float) -> Array:

@@ -58,7 +58,7 @@ def _fill(canvas: NDArray[np.uint8], polygon: Array, scale: int) -> None:
     from skimage.draw import polygon as fill_polygon
 
     fine = (polygon + 0.5) * scale - 0.5
-    rows, cols = fill_polygon(fine[:, 1], fine[:, 0], shape=canvas.shape)
+    rows, cols = fill_polygon(fine[:, 1], fine[:, 0], shape=canvas.shape)  # type: ignore[no-untyped-call]
     canvas[rows, cols] = 255
 
 
