@@ -335,6 +335,21 @@ def _exclusion(r: Array, uv: Array, raster: Raster, disk: Mask) -> Mask:
     return np.asarray(raster.lookup(bead_px, uv) | gross)
 
 
+def _side_score(r: Array, uv: Array, raster: Raster) -> float:
+    """Volume standing out above the fit minus volume sunk below it (3×3-pixel means).
+
+    Pixel means cut the noise about threefold, so a 0.5 mm bead counts in full; seen from the
+    wrong side the bead is a trench, and its sunk volume outweighs whatever its flanks or
+    the part's own shape push up.
+    """
+    med = float(np.median(r))
+    box, counts = _box_image(raster, uv, r - med, np.ones(len(r), dtype=bool))
+    valid = counts > 0
+    b = box[valid]
+    sb = max(robust_sigma(b), 1e-7)
+    return float(np.clip(b - 3 * sb, 0, None).sum() - np.clip(-b - 3 * sb, 0, None).sum())
+
+
 def _box_image(
     raster: Raster, uv: Array, values: Array, keep: Mask, size: int = 3
 ) -> tuple[Array, Array]:
@@ -413,8 +428,7 @@ def fit_surface(
             # Grow only: a wide bead half-followed by a fit must not win its points back.
             excluded |= _exclusion(r, uvi, rast, disk)
             s, r = fitter((~excluded).astype(np.float64), mid)
-        sig = max(robust_sigma(r[~excluded]), 1e-6)
-        score = float(np.clip(r - 3 * sig, 0, None).sum() - np.clip(-r - 3 * sig, 0, None).sum())
+        score = _side_score(r, uvi, rast)
         found.append((score, float(excluded.mean()), fr, fitter, r, excluded, rast))
     # The side whose trimmed volume is largest is the bead's. (Known weak case: a tight
     # fillet seen from behind is a ridge that trims like a bead; see the bench notes.)
