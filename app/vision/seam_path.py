@@ -190,8 +190,8 @@ def _refine(
 ) -> tuple[Array, Array]:
     """One round of cross-strip pairing. Returns the new centerline and per-station widths.
 
-    ``robust``: guard against bulges on one side (see _robust_mid); the last round needs it,
-    earlier ones only have to bring the spine near the centre.
+    ``robust``: guard against bulges on one side (see _robust_mid). On by default in every
+    round: a spine pulled towards a bulge in an early round is not fully pulled back later.
     """
     h = opts.spacing_px
     s_spine = arc_length(spine)
