@@ -80,7 +80,7 @@ MAX_SCORED = 12  # ... of which this many get the expensive terms
 MAX_REFINE = 3  # hypotheses tried at full resolution before giving up
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
-MAX_OFF_COLOUR = 0.10  # of the top face's first 55 mm, at most this much may be other colour
+MAX_OFF_COLOUR = 0.0035  # in the top face's first 55 mm, no other colour wider than a groove
 # weights of the hypothesis score terms (edge supports are in [0, 1])
 INNER_W = 0.8
 SEAM_W = 0.5
@@ -700,7 +700,7 @@ class _EdgeFit:
     shift_px: float  # where the chosen step lies from the coarse edge (+ inward)
     top_colour: Array  # median colour of the top face beside this edge (BGR)
     contrast: float  # |top colour - colour outside the edge|
-    off_colour: float  # fraction of the band inside the edge that is not top-face colour
+    off_colour: float  # longest stretch inside the edge that is not top-face colour (m)
 
 
 def _cross_profiles(
@@ -839,8 +839,11 @@ def _refine_edge(
     inner_off = np.arange(shift + 3.0, shift + band_px_in, 1.0)
     if inner_off.size > 5:
         p_in = np.median(_cross_profiles(bgr_f, uv, nrm, inner_off), axis=0)
-        dev = np.linalg.norm(p_in - ref, axis=1)
-        off_colour = float(np.mean(dev > max(0.35 * contrast, 12.0)))
+        off = np.linalg.norm(p_in - ref, axis=1) > max(0.35 * contrast, 12.0)
+        # longest run of other colour, in mm: grooves are thin, wall bands and shadows wide
+        runs = np.diff(np.flatnonzero(np.diff(np.concatenate([[0], off.astype(int), [0]]))))
+        longest = float(runs[::2].max()) if off.any() else 0.0
+        off_colour = longest / (1e3 * float(np.median(scale)))
     else:
         off_colour = 1.0
     cdir = ref - outside
