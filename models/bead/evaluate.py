@@ -22,7 +22,7 @@ def label_metrics(pred: NDArray[np.uint8], truth: NDArray[np.uint8]) -> dict[str
 
 def evaluate_cache(model: object, paths: list) -> dict[str, float]:  # type: ignore[type-arg]
     """Mean metrics of the model and of the classical labels over cached feature files."""
-    import torch
+    from models.bead.infer import predict_features
 
     rows_net, rows_cls = [], []
     model.eval()  # type: ignore[attr-defined]
@@ -31,9 +31,7 @@ def evaluate_cache(model: object, paths: list) -> dict[str, float]:  # type: ign
             f = z["features"].astype(np.float32)
             y = z["labels"]
             c = z["classical"]
-        with torch.inference_mode():
-            logits = model(torch.from_numpy(np.ascontiguousarray(f.T))[None])[0]  # type: ignore[operator]
-        pred = logits.argmax(0).numpy().astype(np.uint8)
+        pred = predict_features(f, model)
         pred[f[:, 8] > 0.5] = 0
         rows_net.append(label_metrics(pred, y))
         rows_cls.append(label_metrics(c, y))

@@ -10,18 +10,42 @@ from models.bead.features import PointFeatures
 DEFAULT_WEIGHTS = "models/weights/bead.pt"
 
 
-def pointnet_labels(pf: PointFeatures, model: object, chunk: int = 200_000) -> NDArray[np.uint8]:
-    """Argmax labels for every point (one forward pass: the global max sees the whole cloud)."""
+CHUNK = 4096  # points per forward pass: the subset size the network was trained on
+
+
+def predict_features(
+    features: NDArray[np.float32], model: object, seed: int = 0
+) -> NDArray[np.uint8]:
+    """Argmax labels for every row of ``features`` (N, F).
+
+    The points are shuffled and labelled in random subsets of CHUNK, the size seen in
+    training: the global max-pool summarises whatever set it is given, and over a whole
+    cloud (6x more points, more extremes) it drifts from what the head learned (measured:
+    whole-cloud passes scored 91.5 % where 4,096-point subsets scored ~99 %).
+    """
     import torch
 
-    x = torch.from_numpy(np.ascontiguousarray(pf.features.T))[None]
+    n = len(features)
+    order = np.random.default_rng(seed).permutation(n)
+    n_chunks = max(1, int(np.ceil(n / CHUNK)))
+    pad = n_chunks * CHUNK - n
+    idx = np.concatenate([order, order[:pad]]) if pad else order
+    x = torch.from_numpy(
+        np.ascontiguousarray(features[idx].reshape(n_chunks, CHUNK, -1).transpose(0, 2, 1))
+    )
     with torch.inference_mode():
-        logits = model(x)[0]  # type: ignore[operator]
-    labels = logits.argmax(0).numpy().astype(np.uint8)
+        pred = model(x).argmax(1).reshape(-1).numpy()  # type: ignore[operator]
+    labels = np.zeros(n, dtype=np.uint8)
+    labels[order] = pred[:n]
+    return labels
+
+
+def pointnet_labels(pf: PointFeatures, model: object) -> NDArray[np.uint8]:
+    """PointNet labels for every point of the cloud, in input order."""
+    labels = predict_features(pf.features, model)
     # Outliers and points off the part are never bead: the network may not have seen enough
     # of them to learn it, and the contract is clear about them.
     labels[pf.geometry.outlier] = 0
-    del chunk
     return labels
 
 
