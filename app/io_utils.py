@@ -14,7 +14,7 @@ import numpy as np
 from app.errors import InputError
 
 
-def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], None]) -> Path:
+def atomic_write(path: str | os.PathLike[str], write: Callable[[Path], object]) -> Path:
     """Call ``write(tmp_path)`` then rename onto ``path`` so readers never see a partial file.
 
     The temporary file keeps the target's suffix so writers that pick a format from the

@@ -1,6 +1,6 @@
 """Run every benchmark and write bench/results/<name>.json plus a summary on stdout.
 
-  python -m bench.run_all [--only NAME ...] [--out bench/results]
+python -m bench.run_all [--only NAME ...] [--out bench/results]
 """
 
 from __future__ import annotations

@@ -157,14 +157,16 @@ class CameraModel:
 
     def distort_pixels(self, uv_ideal: ArrayLike) -> Array:
         """Ideal (undistorted) pixels to the distorted pixels this camera records."""
-        return self.normalized_to_pixels(self.distort_normalized(self.pixels_to_normalized(uv_ideal)))
+        return self.normalized_to_pixels(
+            self.distort_normalized(self.pixels_to_normalized(uv_ideal))
+        )
 
     def undistort_image(self, image: NDArray[np.uint8]) -> NDArray[np.uint8]:
         """Resample an image to the ideal pinhole camera with the same K."""
         if not np.any(self.distortion):
             return image
         map_x, map_y = self.undistort_maps()
-        out: NDArray[np.uint8] = cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR)
+        out = np.asarray(cv2.remap(image, map_x, map_y, cv2.INTER_LINEAR), dtype=np.uint8)
         return out
 
     def undistort_maps(self) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
@@ -172,7 +174,7 @@ class CameraModel:
         mx, my = cv2.initUndistortRectifyMap(
             self.camera_matrix, self.distortion, None, self.camera_matrix, self.size, cv2.CV_32FC1
         )
-        return mx, my
+        return np.asarray(mx, dtype=np.float32), np.asarray(my, dtype=np.float32)
 
 
 def intersect_rays_with_plane(

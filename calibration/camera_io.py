@@ -37,7 +37,9 @@ def _matrix(data: dict[str, Any], key: str, path: Path, shape: tuple[int, int]) 
     try:
         values = np.asarray(entry["data"], dtype=np.float64).ravel()
     except (TypeError, ValueError):
-        raise InputError(f"{path}: {key}.data: expected numbers, got {entry['data']!r:.60}") from None
+        raise InputError(
+            f"{path}: {key}.data: expected numbers, got {entry['data']!r:.60}"
+        ) from None
     rows, cols = entry.get("rows", shape[0]), entry.get("cols", shape[1])
     if values.size != shape[0] * shape[1] or (rows, cols) != shape:
         raise InputError(
@@ -61,7 +63,9 @@ def _transform(data: dict[str, Any], key: str, path: Path) -> np.ndarray | None:
 def camera_from_dict(data: Any, path: str | os.PathLike[str] = "<camera>") -> CameraModel:
     p = Path(path)
     if not isinstance(data, dict):
-        raise InputError(f"{p}: expected a YAML mapping of camera_info keys, got {type(data).__name__}")
+        raise InputError(
+            f"{p}: expected a YAML mapping of camera_info keys, got {type(data).__name__}"
+        )
     missing = [k for k in REQUIRED_KEYS if k not in data]
     if missing:
         raise InputError(f"{p}: missing key(s) {', '.join(missing)}")
