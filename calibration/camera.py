@@ -146,7 +146,7 @@ class CameraModel:
     def pixel_rays(self, uv: ArrayLike) -> Array:
         """Unit ray directions (*, 3) in the camera frame for distorted pixels (*, 2)."""
         xy = self.undistort_normalized(self.pixels_to_normalized(uv))
-        rays = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+        rays = np.concatenate([xy, np.ones((*xy.shape[:-1], 1))], axis=-1)
         out: Array = rays / np.linalg.norm(rays, axis=-1, keepdims=True)
         return out
 
