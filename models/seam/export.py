@@ -11,15 +11,23 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import models.seam  # noqa: F401  (OMP_WAIT_POLICY before torch)
 
 
-def export_weights(checkpoint: str | Path, out: str | Path) -> Path:
+def export_weights(
+    checkpoint: str | Path, out: str | Path, *, inference: dict[str, Any] | None = None
+) -> Path:
+    """Shippable copy of ``checkpoint``; ``inference`` settings replace the stored ones."""
     from models.seam.checkpoint import half_state, load_checkpoint, save_checkpoint
 
     ckpt = load_checkpoint(checkpoint)
     payload = {k: v for k, v in ckpt.items() if k != "train"}
+    if inference:
+        config = dict(payload.get("config") or {})
+        config["inference"] = {**config.get("inference", {}), **inference}
+        payload["config"] = config
     payload["model"] = half_state(payload["model"])
     if payload.get("refiner"):
         payload["refiner"] = half_state(payload["refiner"])

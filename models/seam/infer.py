@@ -4,12 +4,14 @@
     for det in seg.predict(image_bgr):         # uint8[H, W, 3] BGR, as cv2 reads it
         det.mask, det.score, det.box           # bool[H, W], float, (x1, y1, x2, y2) px
 
-``predict`` returns every detection down to ``min_score`` (for COCO AP); the cycle should act
+``predict`` returns every detection down to ``min_score`` (for COCO AP), scored by the refiner
+(``refined_score``) when refinement is on; the cycle should act
 only on those with ``score >= seg.score_threshold`` (the operating point in the manifest).
 """
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -22,7 +24,7 @@ from torch import nn
 
 from models.seam.build import build_segmenter
 from models.seam.checkpoint import load_checkpoint, load_state_checked
-from models.seam.refine import RefinerConfig, RefinerNet, refine_mask
+from models.seam.refine import RefinerConfig, RefinerNet, box_axes, elongation, refine_mask
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "seam.pt"
 
@@ -30,11 +32,16 @@ DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "seam.pt"
 INFERENCE_DEFAULTS: dict[str, Any] = {
     "detector_max_side": 256,
     "min_score": 0.05,
-    "score_threshold": 0.5,
+    "score_threshold": 0.8,  # on the refined score; chosen on validation
     "max_refine": 3,
     "refine": True,
     "refine_passes": 2,
     "nms_iou": 0.5,
+    # try the box's diagonals / long side too when the rough mask is not a clear strip
+    "axis_search": True,
+    "search_below_elongation": 30.0,
+    # refined score = refiner's mean probability over the mask x min(1, length / this)
+    "full_length_px": 300.0,
 }
 
 
@@ -71,6 +78,16 @@ def _mask_nms(masks: list[np.ndarray], iou: float) -> list[int]:
         if all(mask_iou(m, masks[j]) <= iou for j in keep):
             keep.append(i)
     return keep
+
+
+def refined_score(mask: np.ndarray, mean_prob: float, full_length_px: float) -> float:
+    """Confidence of a refined seam: how sure the full-resolution refiner is, times how much of
+    a full seam's length it found. On validation this ranks true seams above false ones far
+    better than the detector's class score (AP50 0.29 vs 0.16 for an early checkpoint), because
+    the refiner sees the strip at full resolution and a stray detection leaves only a stub."""
+    ys, xs = np.nonzero(mask)
+    length = math.hypot(float(np.ptp(xs)), float(np.ptp(ys))) if len(xs) else 0.0
+    return float(mean_prob * min(1.0, length / full_length_px))
 
 
 def detector_input(image_bgr: np.ndarray, max_side: int) -> tuple[np.ndarray, float]:
@@ -124,8 +141,10 @@ class SeamSegmenter:
         return cls.from_checkpoint(load_checkpoint(p), p, device)
 
     @torch.no_grad()
-    def rough(self, image_bgr: np.ndarray) -> list[tuple[np.ndarray, float]]:
-        """Detector masks at full resolution (probability > 0.5), after mask NMS, best first."""
+    def rough(
+        self, image_bgr: np.ndarray
+    ) -> list[tuple[np.ndarray, float, tuple[float, float, float, float]]]:
+        """Detector (mask, score, box) at full resolution after mask NMS, best first."""
         inf = self.inference
         h, w = image_bgr.shape[:2]
         small, _ = detector_input(image_bgr, int(inf["detector_max_side"]))
@@ -133,15 +152,20 @@ class SeamSegmenter:
         out = self.detector([x])[0]
         scores = out["scores"].cpu().numpy()
         keep = scores >= float(inf["min_score"])
+        boxes = out["boxes"][keep].cpu().numpy() * (w / small.shape[1])
         probs = out["masks"][keep, 0].cpu().numpy()
         scores = scores[keep]
-        small_masks = [p > 0.5 for p in probs]
+        # The rough mask only has to show where the seam runs. Early in training (and on an
+        # unfamiliar domain) the 28x28 head spreads a thin strip's probability thinly — its peak
+        # can sit at 0.1 — so the mask is cut at half its own peak when that is below 0.5.
+        small_masks = [p >= min(0.5, 0.5 * float(p.max())) for p in probs]
         kept = _mask_nms(small_masks, float(inf["nms_iou"]))[: int(inf["max_refine"])]
         result = []
         for i in kept:
-            full = cv2.resize(probs[i], (w, h), interpolation=cv2.INTER_LINEAR) > 0.5
-            if full.any():
-                result.append((full, float(scores[i])))
+            cut = min(0.5, 0.5 * float(probs[i].max()))
+            full = cv2.resize(probs[i], (w, h), interpolation=cv2.INTER_LINEAR) >= cut
+            if full.any() and cut > 0:
+                result.append((full, float(scores[i]), tuple(float(v) for v in boxes[i])))
         return result
 
     @torch.no_grad()
@@ -154,19 +178,24 @@ class SeamSegmenter:
         do_refine = (inf["refine"] if refine is None else refine) and self.refiner is not None
         n_pass = int(inf["refine_passes"] if passes is None else passes)
         dets: list[Detection] = []
-        for mask, score in self.rough(image_bgr):
+        for mask, score, box in self.rough(image_bgr):
             if do_refine:
                 assert self.refiner is not None
-                mask, _ = refine_mask(
+                candidates = None
+                if inf["axis_search"] and elongation(mask) < float(inf["search_below_elongation"]):
+                    candidates = box_axes(box)
+                mask, mean_prob = refine_mask(
                     self.refiner,
                     image_bgr,
                     mask,
                     self.refiner_cfg,
                     device=self.device,
                     passes=n_pass,
+                    candidates=candidates,
                 )
                 if not mask.any():
                     continue  # the full-resolution look found no seam there
+                score = refined_score(mask, mean_prob, float(inf["full_length_px"]))
             dets.append(Detection(mask, score, mask_box(mask)))
         kept = _mask_nms([d.mask for d in dets], float(inf["nms_iou"]))
         return [dets[i] for i in kept]

@@ -218,6 +218,40 @@ def paste_back(prob: np.ndarray, frame: CropFrame, image_w: int, image_h: int) -
 
 
 @torch.no_grad()
+def elongation(mask: np.ndarray) -> float:
+    """Ratio of the principal variances of a mask's pixels (a 10 x 300 px strip: ~900)."""
+    ys, xs = np.nonzero(mask)
+    if len(xs) < 3:
+        return 0.0
+    ev = np.linalg.eigvalsh(np.cov(np.stack([xs, ys]).astype(np.float64)))
+    return float(ev[1] / max(ev[0], 1e-6))
+
+
+def box_axes(box: tuple[float, float, float, float]) -> list[Axis]:
+    """Where a straight seam can run in its box: either diagonal, or the long side."""
+    x1, y1, x2, y2 = box
+    cx, cy = (x1 + x2) / 2, (y1 + y2) / 2
+    bw, bh = max(x2 - x1, 1.0), max(y2 - y1, 1.0)
+    half = math.hypot(bw, bh) / 2
+    dirs = [(bw, bh), (bw, -bh), (1.0, 0.0) if bw >= bh else (0.0, 1.0)]
+    axes = []
+    for dx, dy in dirs:
+        n = math.hypot(dx, dy)
+        axes.append(Axis(cx, cy, dx / n, dy / n, -half, half))
+    return axes
+
+
+def _run_frame(
+    net: RefinerNet, image: np.ndarray, frame: CropFrame, device: torch.device | str
+) -> np.ndarray:
+    h, w = image.shape[:2]
+    crop = sample_crop(image, frame)
+    x = torch.from_numpy(crop).to(device).permute(2, 0, 1)[None].float()
+    prob = torch.sigmoid(net(x))[0, 0].float().cpu().numpy()
+    return paste_back(prob, frame, w, h)
+
+
+@torch.no_grad()
 def refine_mask(
     net: RefinerNet,
     image: np.ndarray,
@@ -226,32 +260,38 @@ def refine_mask(
     *,
     device: torch.device | str = "cpu",
     passes: int = 2,
+    candidates: list[Axis] | None = None,
 ) -> tuple[np.ndarray, float]:
     """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
 
     The first pass's crop spans the rough axis line across the whole image, so a detection that
-    covers only part of the seam still gets all of it (the refiner learnt where seams end). The
-    second pass re-estimates the axis from the first pass's mask, which is far more accurate
-    than the detector's rough mask, so the seam lies centred and level in the crop.
+    covers only part of the seam still gets all of it (the refiner learnt where seams end). With
+    ``candidates`` (other axes the seam may follow, e.g. ``box_axes``) the first pass tries each
+    and keeps the one whose crop holds the most seam probability: a crop across the seam shows
+    a short stub, one along it the whole strip. Later passes re-estimate the axis from the
+    previous mask, far more accurate than the detector's, so the seam lies centred and level.
     """
     h, w = image.shape[:2]
-    mask = rough.astype(bool)
-    prob_img = None
-    for k in range(max(1, passes)):
+    first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
+    best_prob, best_mass = None, 0.0
+    for axis in first:
+        prob_img = _run_frame(net, image, frame_for_axis(axis, w, h, cfg, full_line=True), device)
+        mass = float(prob_img[prob_img > cfg.threshold].sum())
+        if mass > best_mass:
+            best_prob, best_mass = prob_img, mass
+    if best_prob is None or best_mass < 3:
+        return np.zeros((h, w), bool), 0.0
+    prob_img = best_prob
+    mask = prob_img > cfg.threshold
+    for _ in range(max(1, passes) - 1):
         axis = axis_from_mask(mask)
         if axis is None:
             break
-        frame = frame_for_axis(axis, w, h, cfg, full_line=k == 0)
-        crop = sample_crop(image, frame)
-        x = torch.from_numpy(crop).to(device).permute(2, 0, 1)[None].float()
-        prob = torch.sigmoid(net(x))[0, 0].float().cpu().numpy()
-        prob_img = paste_back(prob, frame, w, h)
+        prob_img = _run_frame(net, image, frame_for_axis(axis, w, h, cfg), device)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0
         mask = new_mask
-    if prob_img is None:
-        return np.zeros((h, w), bool), 0.0
     return mask, float(prob_img[mask].mean())
 
 

@@ -129,8 +129,11 @@ def main(argv: list[str] | None = None) -> int:
             command=command,
         )
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
-    val_metrics = json.loads((run / "metrics.json").read_text())
+    train_info = json.loads((run / "metrics.json").read_text())["train"]
     seg = SeamSegmenter.load(run / "model.pt", device=args.device)
+    # re-evaluated here (not read from the run) so a rerun scores with the current code
+    val_metrics = evaluate_segmenter(seg, load_dataset(data["val"]))
+    val_metrics["train"] = train_info
     test = evaluate_segmenter(seg, load_dataset(data["test"]), out_dir=args.out / "test_eval")
     stages = stage_table(run / "model.pt", data["test"], args.device)
     stages["refine_2_passes"] = {k: test[k] for k in ("segm", "mean_iou", "ms_per_image")}
