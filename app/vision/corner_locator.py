@@ -89,6 +89,7 @@ END_W = 0.8
 WALL_W = 0.5
 MATERIAL_W = 0.6
 STEP_W = 0.4
+OUTSIDE_W = 0.8
 
 
 @dataclass(frozen=True)
@@ -130,6 +131,7 @@ class _Hypothesis:
     seam_out: float = 0.0  # seam-like support where no seam may be (behind V, past the inner V)
     material: float = 0.0  # 0 = the strips inside both outer edges look like the top face
     step: float = 0.0  # intensity step across the outer edges (small for a groove)
+    outside: float = 0.0  # a profile-wide band of parallel edges outside (an inner vertex)
     sign1: float = 0.0  # sign of dI along +inward normal on the outer edges
     sign2: float = 0.0
     score: float = 0.0
@@ -473,17 +475,20 @@ def _inner_from_lines(
     l1: Array,
     l2: Array,
     px: float,
+    side: float = 1.0,
 ) -> tuple[Array, Array]:
     """Inner-edge support from the Hough lines: for each candidate and member, every line
     parallel to the outer edge at a profile width inside it, supported from the inner vertex
-    on; both members must agree on the width (bins of 2 px). Returns (support, width px)."""
+    on; both members must agree on the width (bins of 2 px). Returns (support, width px).
+    With ``side`` = -1 the same search runs outside the edges: a real outer corner has no
+    profile-wide band of parallel edges outside it, the inner vertex of a frame does."""
     nb = int(np.ceil((WIDTH_RANGE_M[1] - WIDTH_RANGE_M[0]) / px / 2.0))
     w_lo = WIDTH_RANGE_M[0] / px
     gap = VERTEX_GAP_M / px
     per_member = []
     offs = np.einsum("ij,ij->i", prof.normals, prof.feet)
     parallel = angle_difference(angles[:, None], angles[None, :]) < np.deg2rad(3.0)
-    for outer_line, d_along, n_in, length in ((ii, d1, d2, l1), (jj, d2, d1, l2)):
+    for outer_line, d_along, n_in, length in ((ii, d1, side * d2, l1), (jj, d2, side * d1, l2)):
         best = np.zeros((len(V), nb))
         m, k = np.nonzero(parallel[outer_line])  # (candidate, parallel line) pairs
         nk = prof.normals[k]
@@ -573,11 +578,11 @@ def _candidates(lines: list[Line2], grad: _Gradients, px: float) -> list[_Hypoth
             d1 = s1 * prof.dirs[ii]
             d2 = s2 * prof.dirs[jj]
             inner, width = _inner_from_lines(prof, angles, V, d1, d2, ii, jj, l1, l2, px)
-            score = outer + INNER_W * inner - END_W * endv
+            outside, _ = _inner_from_lines(prof, angles, V, d1, d2, ii, jj, l1, l2, px, -1.0)
+            score = outer + INNER_W * inner - END_W * endv - OUTSIDE_W * outside
             ok = np.minimum(l1, l2) >= 0.06 / px
-            terms.append(
-                (s1, s2, l1, l2, outer, endv, g1, g2, inner, width, np.where(ok, score, -9))
-            )
+            score = np.where(ok, score, -9.0)
+            terms.append((s1, s2, l1, l2, outer, endv, g1, g2, inner, width, outside, score))
     flat = np.concatenate([t[-1] for t in terms])
     order = np.argsort(-flat)
     n = len(ii)
@@ -585,7 +590,7 @@ def _candidates(lines: list[Line2], grad: _Gradients, px: float) -> list[_Hypoth
         if flat[q] <= -9 or len(out) >= MAX_HYPOTHESES:
             break
         k, m = divmod(int(q), n)
-        s1, s2, l1, l2, outer, endv, g1, g2, inner, width, _ = terms[k]
+        s1, s2, l1, l2, outer, endv, g1, g2, inner, width, outside, _ = terms[k]
         d1 = s1 * prof.dirs[ii[m]]
         d2 = s2 * prof.dirs[jj[m]]
         # one hypothesis per place and orientation (near-duplicate Hough lines)
@@ -606,6 +611,7 @@ def _candidates(lines: list[Line2], grad: _Gradients, px: float) -> list[_Hypoth
                 width_px=float(width[m]),
                 sign1=float(g1[m]),
                 sign2=float(g2[m]),
+                outside=float(outside[m]),
             )
         )
     return out
@@ -642,7 +648,10 @@ def _coarse(
             plane_z,
         )[0, :2]
     )
-    hyps.sort(key=lambda h: h.outer + INNER_W * h.inner - END_W * h.end, reverse=True)
+    hyps.sort(
+        key=lambda h: h.outer + INNER_W * h.inner - END_W * h.end - OUTSIDE_W * h.outside,
+        reverse=True,
+    )
     hyps = hyps[:MAX_SCORED]
     for h in hyps:
         if h.inner < 0.9:  # an inner edge may be too weak to be a Hough line: sample it
@@ -664,6 +673,7 @@ def _coarse(
             + WALL_W * h.walls
             - MATERIAL_W * h.material
             + STEP_W * h.step
+            - OUTSIDE_W * h.outside
             - 2.0 * off_centre
         )
     hyps.sort(key=lambda h: h.score, reverse=True)
