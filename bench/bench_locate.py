@@ -4,7 +4,8 @@
 
 Renders 100 fresh plain-table and 100 cluttered-table scenes with the team renderer
 (``datasets.synthetic.fixed_set``, seeds below, a randomised camera per image) once into
-OUT_DIR/locate_cache/, then runs both locators on every image with ``--plane-z`` the true
+OUT_DIR/locate_cache/ (about 5 s per image on the 2-core machine; redone when the renderer's
+sources change), then runs both locators on every image with ``--plane-z`` the true
 profile height. Reported per table: located %, mean / median / max error (mm, on the plane,
 located corners only), wrong corners (> 10 mm off: worse than none), ms per frame: CPU time
 of the process with OpenCV on one thread (the one-core budget; on a shared machine wall time
@@ -27,16 +28,31 @@ SEEDS = {"plain": 7101, "cluttered": 7102}  # fresh: tests use other seeds
 WRONG_MM = 10.0
 
 
+def _renderer_hash() -> str:
+    """Hash of the renderer's sources: a cache rendered by another version is redone."""
+    import hashlib
+
+    import datasets.synthetic as synth
+
+    h = hashlib.sha256()
+    for name in ("scene.py", "render.py", "cameras.py", "fixed_set.py"):
+        h.update((Path(synth.__file__).parent / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _render_cache(root: Path, table: str, n: int, seed: int) -> Path:
     from datasets.synthetic.fixed_set import write_fixed_set
 
     d = root / table
     truth = d / "truth.json"
-    if truth.is_file():
+    stamp = d / "renderer.sha"
+    version = _renderer_hash()
+    if truth.is_file() and stamp.is_file() and stamp.read_text().strip() == version:
         data = json.loads(truth.read_text())
         if len(data["images"]) >= n and data.get("seed") == seed:
             return d
     write_fixed_set(d, n, seed, table=table, progress=False)
+    stamp.write_text(version + "\n")
     return d
 
 
@@ -117,7 +133,7 @@ def evaluate(set_dir: Path, limit: int | None = None) -> dict[str, Any]:
 def main(out_dir: Path | str, n: int = N_SCENES) -> dict[str, Any]:
     out = Path(out_dir)
     cache = out / "locate_cache"
-    result: dict[str, Any] = {"n_per_table": n, "seeds": SEEDS}
+    result: dict[str, Any] = {"n_per_table": n, "seeds": SEEDS, "renderer": _renderer_hash()}
     per_image: dict[str, Any] = {}
     for table, seed in SEEDS.items():
         d = _render_cache(cache, table, n, seed)
