@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import shutil
 import sys
 import time
@@ -95,6 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
     parser.add_argument("--out", type=Path, default=REPO / "runs" / "seam_default")
     parser.add_argument("--no-ship", action="store_true", help="do not replace models/weights")
+    parser.add_argument("--note", default="", help="free text for the manifest (machine, load)")
     args = parser.parse_args(argv)
 
     import torch
@@ -103,7 +105,8 @@ def main(argv: list[str] | None = None) -> int:
     from app.io_utils import atomic_write, write_json
     from models.seam.data import load_dataset
     from models.seam.evaluate import evaluate_segmenter
-    from models.seam.infer import SeamSegmenter
+    from models.seam.export import export_weights
+    from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter
     from models.seam.train import TrainConfig, train
 
     torch.set_num_threads(2)
@@ -115,7 +118,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     run = args.out / "run"
     command = "python -m models.seam.train_default " + " ".join(
-        f"--{k.replace('_', '-')} {v}" for k, v in vars(args).items() if k not in ("out", "no_ship")
+        f"--{k.replace('_', '-')} {v}"
+        for k, v in vars(args).items()
+        if k not in ("out", "no_ship", "note")
     )
     if not ((run / "model.pt").is_file() and (run / "metrics.json").is_file()):
         train(
@@ -130,12 +135,16 @@ def main(argv: list[str] | None = None) -> int:
         )
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
-    seg = SeamSegmenter.load(run / "model.pt", device=args.device)
-    # re-evaluated here (not read from the run) so a rerun scores with the current code
+    # The file to ship: the run's weights with this code's inference settings (refined scoring,
+    # axis search, operating threshold); every figure below is measured on this very file.
+    shipped = args.out / "seam.pt"
+    inference = {k: v for k, v in INFERENCE_DEFAULTS.items() if k != "detector_max_side"}
+    export_weights(run / "model.pt", shipped, inference=inference)
+    seg = SeamSegmenter.load(shipped, device=args.device)
     val_metrics = evaluate_segmenter(seg, load_dataset(data["val"]))
     val_metrics["train"] = train_info
     test = evaluate_segmenter(seg, load_dataset(data["test"]), out_dir=args.out / "test_eval")
-    stages = stage_table(run / "model.pt", data["test"], args.device)
+    stages = stage_table(shipped, data["test"], args.device)
     stages["refine_2_passes"] = {k: test[k] for k in ("segm", "mean_iou", "ms_per_image")}
     manifest = {
         "file": "seam.pt",
@@ -171,11 +180,16 @@ def main(argv: list[str] | None = None) -> int:
             "stages_on_test": stages,
         },
         "score_threshold": seg.score_threshold,
-        "wall_minutes_total": round((time.time() - t0) / 60, 1),
+        "wall_minutes_total_this_invocation": round((time.time() - t0) / 60, 1),
+        "notes": args.note,
     }
     if not args.no_ship:
-        src = run / "model.pt"
-        atomic_write(WEIGHTS, lambda tmp: shutil.copyfile(src, tmp))
+
+        def _copy(tmp: Path) -> None:
+            shutil.copyfile(shipped, tmp)
+            os.chmod(tmp, 0o644)
+
+        atomic_write(WEIGHTS, _copy)
         manifest["sha256"] = sha256(WEIGHTS)
         manifest["bytes"] = WEIGHTS.stat().st_size
         write_json(MANIFEST, manifest)

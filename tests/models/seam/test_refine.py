@@ -6,6 +6,7 @@ import math
 
 import cv2
 import numpy as np
+import pytest
 import torch
 from hypothesis import given
 from hypothesis import strategies as st
@@ -69,3 +70,27 @@ def test_refiner_shapes_and_training_crop() -> None:
     crop, target = training_crop(image, _strip(30)[None], rng, RefinerConfig())
     assert crop.shape == (96, 128, 3) and target.shape == (96, 128)
     assert target.min() >= 0.0 and target.max() <= 1.0
+
+
+def test_box_axes_and_elongation() -> None:
+    from models.seam.refine import box_axes, elongation
+
+    axes = box_axes((100.0, 50.0, 400.0, 350.0))
+    assert len(axes) == 3
+    for a in axes:
+        assert math.hypot(a.dx, a.dy) == pytest.approx(1.0)
+        assert (a.cx, a.cy) == (250.0, 200.0)
+    assert {round(math.degrees(math.atan2(a.dy, a.dx))) % 180 for a in axes[:2]} == {45, 135}
+    assert elongation(_strip(30)) > 300
+    blob = np.zeros((100, 100), np.uint8)
+    blob[30:60, 30:60] = 1
+    assert elongation(blob) < 1.5
+
+
+def test_refined_score_rewards_long_confident_masks() -> None:
+    from models.seam.infer import refined_score
+
+    long, stub = _strip(0).astype(bool), np.zeros((480, 640), bool)
+    stub[200:210, 300:340] = True
+    assert refined_score(long, 0.9, 300.0) == pytest.approx(0.9)
+    assert refined_score(stub, 0.9, 300.0) < 0.15

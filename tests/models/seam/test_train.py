@@ -119,3 +119,13 @@ def test_non_finite_loss_stops(strip_set: Path, tmp_path: Path) -> None:
     )
     with pytest.raises(NonFiniteLossError, match="last good checkpoint"):
         train(strip_set, tmp_path / "nan", config=cfg, minutes=5, device="cpu", progress=False)
+
+
+def test_export_overrides_inference(tiny_run: Path, tmp_path: Path) -> None:
+    from models.seam.export import export_weights
+
+    out = export_weights(tiny_run / "checkpoint.pt", tmp_path / "s.pt", inference={"max_refine": 1})
+    ck = load_checkpoint(out)
+    assert "train" not in ck and ck["config"]["inference"]["max_refine"] == 1
+    assert ck["config"]["inference"]["detector_max_side"] == 160  # kept
+    assert SeamSegmenter.load(out).inference["max_refine"] == 1
