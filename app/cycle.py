@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.errors import DeviceError, NothingFoundError, SafetyError
+from calibration.camera import back_project_to_plane
 from calibration.se3 import invert, look_at, matrix_to_pose, transform_points
 
 
@@ -62,9 +63,20 @@ class CycleSettings:
     max_direction_error_rad: float = 0.35  # seam from the wrist vs. from the fixed camera
     max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
     min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
+    seam_corridor_m: float = 0.008  # detections must lie this close to the located seam line
     residual_fraction: float = 0.25  # after a pass, pieces shorter than this x miter are leftovers
     approach_joint_speed: float = 1.0  # rad/s
     approach_joint_accel: float = 1.4  # rad/s^2
+
+
+@dataclass(frozen=True)
+class SeamMask:
+    """The seam as the cycle cuts it: the union of the detections on the seam line."""
+
+    mask: NDArray[np.bool_]
+    score: float
+    box: tuple[float, float, float, float]
+    detections: int
 
 
 @dataclass(frozen=True)
@@ -202,7 +214,13 @@ class CleaningCycle:
                 phase = self._step(phase, task, record, context, executed)
                 key = record.transitions[-1].phase
                 record.timings_s[key] = record.timings_s.get(key, 0.0) + self.clock() - t0
-        except (DeviceError, SafetyError) as exc:
+        except SafetyError as exc:
+            # Validation refused a command before anything was sent: this corner needs a
+            # person, the station itself is fine, so the run goes on with the next corner.
+            self._safe_stop()
+            phase = Phase.FLAGGED
+            record.message = f"not cut: {exc}"
+        except DeviceError as exc:
             self._safe_stop()
             record.status = "failed"
             record.message = f"{type(exc).__name__}: {exc}"
@@ -239,8 +257,13 @@ class CleaningCycle:
         if phase is Phase.INSPECT:
             return self._inspect(task, record, ctx)
         if phase is Phase.PLAN:
-            ctx["toolpath"] = self.station.plan_cleaning(ctx["centerline_base"], task)
-            record.inspections[-1]["toolpath_waypoints"] = len(ctx["toolpath"])
+            toolpath = self.station.plan_cleaning(ctx["centerline_base"], task)
+            # Validate before the tool spins up; move_path validates again before sending.
+            report = self.station.robot.validate(toolpath)
+            record.inspections[-1]["toolpath_waypoints"] = len(toolpath)
+            record.inspections[-1]["validation"] = report.summary()
+            report.raise_if_failed()
+            ctx["toolpath"] = toolpath
             return Phase.CLEAN
         if phase is Phase.CLEAN:
             self._clean(ctx["toolpath"])
@@ -297,7 +320,6 @@ class CleaningCycle:
 
     def _inspect(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
         from app.vision.seam_path import centerline_from_mask, centerline_to_base
-        from calibration.camera import back_project_to_plane
 
         frame = self.station.wrist_camera.capture()
         base_from_flange = self.station.robot.state().base_from_flange
@@ -315,18 +337,25 @@ class CleaningCycle:
             ],
         }
         record.inspections.append(inspection)
-        if not detections:
+        camera = self.station.wrist_camera.model
+        base_from_camera = base_from_flange @ camera.flange_from_camera
+        seam_mask, off_line = self._on_seam_line(
+            detections, camera, base_from_camera, task, ctx["corner"], ctx["direction"]
+        )
+        inspection["off_seam_line"] = off_line
+        if seam_mask is None:
             if self.reporter:
                 name = self.reporter.wrist_overlay(record, frame.image, None, None, record.passes)
                 if name:
                     record.images.append(name)
             record.message = "no seam seen" if record.passes else "no seam seen on the first look"
+            if off_line:
+                record.message += f" ({off_line} detection(s) off the seam line ignored)"
             return Phase.DONE
         if record.passes >= self.settings.max_passes:
             record.message = f"seam still seen after {record.passes} passes (pass limit)"
             return Phase.FLAGGED
-        best = max(detections, key=lambda d: d.score)
-        camera = self.station.wrist_camera.model
+        best = seam_mask
         try:
             path = centerline_from_mask(best.mask)
             centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
@@ -339,7 +368,6 @@ class CleaningCycle:
                 return Phase.FLAGGED
             # After a pass, what is left is often a blob or two the tool's edge missed: too
             # short to be a seam, but still flash. Clean it along the located seam direction.
-            base_from_camera = base_from_flange @ camera.flange_from_camera
             pixels = np.argwhere(np.asarray(best.mask) > 0)[:, ::-1].astype(np.float64)
             on_plane = back_project_to_plane(
                 camera, pixels, base_from_camera, task.profile_height_m
@@ -368,6 +396,48 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["centerline_base"] = points
         return Phase.PLAN
+
+    def _on_seam_line(
+        self,
+        detections: list[Any],
+        camera: Any,
+        base_from_camera: NDArray[np.float64],
+        task: CornerTask,
+        corner: NDArray[np.float64],
+        direction: NDArray[np.float64],
+    ) -> tuple[Any | None, int]:
+        """The union of the detections that lie along the miter the fixed camera located.
+
+        The fixed camera already knows where the seam runs to ~1-2 mm; a mask elsewhere in the
+        wrist view (a groove, an edge, a reflection) is not flash on this corner, so it is
+        neither cut nor allowed to hide the real seam behind a higher score."""
+        miter = task.profile_width_m * np.sqrt(2.0)
+        d = np.asarray(direction[:2], dtype=np.float64)
+        n = np.array([-d[1], d[0]])
+        corridor = self.settings.seam_corridor_m
+        kept, off_line = [], 0
+        for det in sorted(detections, key=lambda x: -x.score):
+            pixels = np.argwhere(np.asarray(det.mask) > 0)[:, ::-1].astype(np.float64)
+            if len(pixels) == 0:
+                continue
+            if len(pixels) > 500:
+                pixels = pixels[:: len(pixels) // 500]
+            rel = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
+            rel = rel[:, :2] - corner[:2]
+            along, across = rel @ d, np.abs(rel @ n)
+            inside = (across < corridor) & (along > -corridor) & (along < miter + corridor)
+            if np.mean(inside) >= 0.5:
+                kept.append(det)
+            else:
+                off_line += 1
+        if not kept:
+            return None, off_line
+        union = np.zeros(np.asarray(kept[0].mask).shape, dtype=bool)
+        for det in kept:
+            union |= np.asarray(det.mask) > 0
+        vs, us = np.nonzero(union)
+        box = (float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1))
+        return SeamMask(union, max(det.score for det in kept), box, len(kept)), off_line
 
     def _implausible(
         self, points: NDArray[np.float64], task: CornerTask, direction: NDArray[np.float64]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from app.cycle import CleaningCycle, CornerTask, CycleFaultError, CycleSettings
-from app.errors import DeviceError, NothingFoundError
+from app.errors import DeviceError, NothingFoundError, SafetyError
 from app.planning.toolpath import Toolpath
 from calibration.camera import CameraModel
 from calibration.se3 import make_transform
@@ -43,6 +43,7 @@ class ScriptedStation:
         self.looks = list(looks)
         self.calls: list[str] = []
         self.fail_on_path = fail_on_path
+        self.refuse_path = False
         self.confidence = confidence
         image = np.zeros((480, 640, 3), np.uint8)
         self.fixed_camera = SimpleNamespace(
@@ -68,6 +69,13 @@ class ScriptedStation:
             def move_joints(self, q, speed, accel):
                 station.calls.append("move_joints")
 
+            def validate(self, toolpath):
+                def refuse():
+                    if station.refuse_path:
+                        raise SafetyError("path rejected, nothing sent: waypoint 3: joint 6 speed")
+
+                return SimpleNamespace(summary=lambda: "checked", raise_if_failed=refuse)
+
             def move_path(self, toolpath):
                 station.calls.append("move_path")
                 if station.fail_on_path:
@@ -90,7 +98,7 @@ class ScriptedStation:
             raise NothingFoundError("no corner")
         return SimpleNamespace(
             corner_px=(10.0, 10.0),
-            corner_base_m=(0.40, -0.05, plane_z),
+            corner_base_m=(0.40, 0.0, plane_z),
             seam_direction_base=(1.0, 0.0),
             confidence=self.confidence,
         )
@@ -152,13 +160,13 @@ def test_low_scores_are_ignored_and_low_confidence_corner_is_flagged() -> None:
     assert record.status == "flagged" and "not found" in record.message
 
 
-def test_implausible_direction_is_flagged_not_cut() -> None:
+def test_a_seam_across_the_located_one_is_not_cut() -> None:
     mask = np.zeros((480, 640), np.uint8)
     mask[100:400, 315:325] = 1  # runs along image y: 90 degrees off the located seam
     station = ScriptedStation([[Detection(mask, 0.95)]])
     record = run(station)
-    assert record.status == "flagged" and "direction" in record.message
-    assert "move_path" not in station.calls
+    assert record.passes == 0 and "move_path" not in station.calls
+    assert record.inspections[0]["off_seam_line"] == 1
 
 
 def test_fault_during_path_stops_robot_and_tool_and_keeps_the_record() -> None:
@@ -187,3 +195,24 @@ def test_specks_on_the_first_look_are_flagged_not_cut() -> None:
     station = ScriptedStation([[Detection(speck, 0.9)]])
     record = run(station)
     assert record.status == "flagged" and "move_path" not in station.calls
+
+
+def test_a_detection_off_the_located_seam_line_is_not_cut() -> None:
+    groove = np.zeros((480, 640), np.uint8)
+    groove[100:110, 170:470] = 1  # parallel to the seam but ~28 mm beside it
+    station = ScriptedStation([[Detection(groove, 0.99), Detection(strip_mask(), 0.6)], []])
+    record = run(station)
+    assert record.status == "clean" and record.passes == 1
+    assert record.inspections[0]["off_seam_line"] == 1
+    station = ScriptedStation([[Detection(groove, 0.99)]])
+    record = run(station)
+    assert record.passes == 0 and "off the seam line" in record.message
+    assert "move_path" not in station.calls
+
+
+def test_a_path_that_fails_validation_flags_the_corner_and_sends_nothing() -> None:
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)]])
+    station.refuse_path = True
+    record = run(station)  # no CycleFaultError: the station is fine, the next corner runs
+    assert record.status == "flagged" and "nothing sent" in record.message
+    assert "move_path" not in station.calls and "tool_on" not in station.calls
