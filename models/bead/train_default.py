@@ -45,9 +45,12 @@ def main(argv: list[str] | None = None) -> int:
 
     model = load_weights(str(weights))
     manifest = {
-        "architecture": "BeadPointNet (PointNet segmentation: per-point MLP 12-32-32, global "
-        "32-64-128 max-pooled, head 160-64-32-2), input: 12 per-point geometric features "
-        "(models/bead/features.py)",
+        "architecture": "BeadPointNet (PointNet segmentation: per-point MLP "
+        f"{N_FEATURES}-{model.config['local']}-{model.config['local']}, global "
+        f"{model.config['local']}-128-{model.config['global_']} max-pooled, head "
+        f"{model.config['local'] + model.config['global_']}-128-64-2; BatchNorm, ReLU); "
+        "input: 12 per-point geometric features (models/bead/features.py); inference in "
+        "4,096-point random subsets (models/bead/infer.py)",
         "config": model.config,
         "in_features": N_FEATURES,
         "parameters": sum(p.numel() for p in model.parameters()),
