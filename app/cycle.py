@@ -23,7 +23,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from app.errors import DeviceError, NothingFoundError, SafetyError
+from app.errors import DeviceError, InputError, NothingFoundError, SafetyError
 from calibration.camera import back_project_to_plane
 from calibration.se3 import invert, look_at, matrix_to_pose, transform_points
 
@@ -362,6 +362,9 @@ class CleaningCycle:
             points = centerline_to_base(
                 centerline_px, camera, base_from_flange, task.profile_height_m
             )
+        except InputError as exc:  # the model's mask is not one strip (it crosses itself)
+            record.message = f"seam mask gives no usable path: {exc}"
+            return Phase.FLAGGED
         except NothingFoundError as exc:
             if record.passes == 0:  # the first look must show a seam, not specks
                 record.message = f"seam mask gives no path: {exc}"

@@ -172,6 +172,7 @@ class Station:
             speed_mps=c.speed_m_s,
             accel_mps2=c.accel_m_s2,
             approach_height_m=c.approach_height_m,
+            heading=c.heading,
         )
         # The top face is flat and level: its normal is the base z axis.
         return plan(centerline_base, (0.0, 0.0, 1.0), config)

@@ -84,6 +84,9 @@ class CleaningConfig(Config):
     approach_height_m: float = Field(0.03, gt=0)
     lead_angle_deg: float = 0.0
     tilt_angle_deg: float = 0.0
+    # "chord": the tool keeps one heading along the (straight) miter, so a wavy mask edge
+    # cannot spin the wrist; "travel": it turns with the path (a blade facing the cut).
+    heading: Literal["travel", "chord"] = "chord"
 
 
 class TaskConfig(Config):

@@ -39,6 +39,10 @@ class PlannerConfig:
     # the corner a blend cuts off stays within this (None: dp_tolerance_m)
     blend_deviation_m: float | None = None
     min_length_m: float = 0.001  # a shorter path is degenerate
+    # "travel": the tool's x axis follows the local travel direction (a blade that must face
+    # the cut). "chord": it stays along the path's overall direction, first to last point,
+    # so a wavy seam under a round spindle does not make the wrist spin back and forth.
+    heading: str = "travel"
     extra: dict[str, Any] = field(default_factory=dict)  # carried into the toolpath metadata
 
     def __post_init__(self) -> None:
@@ -63,6 +67,10 @@ class PlannerConfig:
             value = getattr(self, name)
             if not (value >= 0 and value < float("inf")):
                 raise ValueError(f"PlannerConfig.{name}: expected >= 0, got {value}")
+        if self.heading not in ("travel", "chord"):
+            raise ValueError(
+                f"PlannerConfig.heading: expected 'travel' or 'chord', got {self.heading!r}"
+            )
         if not self.pass_depths_m:
             raise ValueError("PlannerConfig.pass_depths_m: expected at least one depth, got none")
         for angle in ("lead_angle_rad", "tilt_angle_rad"):

@@ -160,7 +160,12 @@ def plan(points_m: ArrayLike, normals: ArrayLike, config: PlannerConfig | None =
     """
     cfg = config or PlannerConfig()
     pos, nrm, stations, speeds, curve = cutting_waypoints(points_m, normals, cfg)
-    frames = tool_frames(_travel(pos), nrm, cfg.lead_angle_rad, cfg.tilt_angle_rad)
+    if cfg.heading == "chord":
+        chord = pos[-1] - pos[0]
+        travel = np.broadcast_to(chord / np.linalg.norm(chord), pos.shape).copy()
+    else:
+        travel = _travel(pos)
+    frames = tool_frames(travel, nrm, cfg.lead_angle_rad, cfg.tilt_angle_rad)
     blends = _blend_radii(pos, cfg)
 
     all_pos: list[Array] = []

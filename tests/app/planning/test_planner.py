@@ -185,3 +185,19 @@ def test_config_rejects_nonsense() -> None:
         PlannerConfig(pass_depths_m=())
     with pytest.raises(ValueError, match="lead_angle_rad"):
         PlannerConfig(lead_angle_rad=45.0)  # degrees by mistake
+
+
+def test_chord_heading_keeps_one_tool_orientation_along_a_wavy_seam() -> None:
+    from app.planning.config import PlannerConfig
+    from app.planning.planner import plan
+    from calibration.se3 import rotvec_to_matrix
+
+    s = np.linspace(0.0, 0.12, 120)
+    pts = np.column_stack([0.4 + s, 0.0005 * np.sin(s * 400), np.full_like(s, 0.08)])
+    travel = plan(pts, (0, 0, 1), PlannerConfig(heading="travel"))
+    chord = plan(pts, (0, 0, 1), PlannerConfig(heading="chord"))
+    x_axes = np.array([rotvec_to_matrix(p[3:])[:, 0] for p in chord.poses])
+    np.testing.assert_allclose(x_axes, np.tile(x_axes[0], (len(x_axes), 1)), atol=1e-9)
+    assert x_axes[0][0] > np.cos(np.deg2rad(1.0))  # along the seam's overall direction
+    spread = np.array([rotvec_to_matrix(p[3:])[:, 0] for p in travel.poses])[:, 1]
+    assert np.ptp(spread) > 0.1  # the travel heading follows the waves
