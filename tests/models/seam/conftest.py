@@ -12,7 +12,7 @@ from tests.models.seam.strips import make_strip_set
 
 # Small detector input so a forward/backward pass takes well under a second.
 TINY_DETECTOR = {"min_size": 120, "max_size": 160}
-TINY_INFERENCE = {"detector_max_side": 160}
+TINY_INFERENCE = {"detector_max_side": 160, "max_refine": 1}
 
 
 @pytest.fixture(autouse=True)
