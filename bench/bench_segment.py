@@ -42,7 +42,8 @@ def main(out_dir: Path) -> dict[str, Any]:
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
     torch.set_num_threads(2)
-    data = Path(out_dir) / "segment_data"
+    # rendered once and cached under the git-ignored runs/ (the results folder is tracked)
+    data = Path(__file__).resolve().parents[1] / "runs" / "bench_segment_data"
     if not (data / "annotations.json").is_file():
         write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
     ds = load_dataset(data)
