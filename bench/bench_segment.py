@@ -48,7 +48,7 @@ def main(out_dir: Path) -> dict[str, Any]:
         write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
     ds = load_dataset(data)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
-    full = evaluate_segmenter(seg, ds, out_dir=Path(out_dir) / "segment_eval")
+    full = evaluate_segmenter(seg, ds, out_dir=data.parent / "bench_segment_eval")
     rough = evaluate_segmenter(seg, ds, refine=False)
     one = evaluate_segmenter(seg, ds, passes=1)
     w, h = ds.samples[0].width, ds.samples[0].height
