@@ -83,6 +83,10 @@ def main(out_dir: Path) -> dict[str, Any]:
             row: dict[str, Any] = {"cloud": i, "surface": scene.params["surface"]}
             try:
                 plan, _, labels, secs = _plan_timed(path, m)
+                if len(labels) != len(scene.labels):  # plan ran on a thinned cloud
+                    from models.bead.infer import segment_points
+
+                    labels, _ = segment_points(scene.points, weights=WEIGHTS, method=m)
                 row.update(label_metrics(labels, scene.labels))
                 row.update(
                     path_metrics(plan.centerline_m, plan.height_m, scene.centerline, scene.height)
