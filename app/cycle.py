@@ -435,9 +435,13 @@ class CleaningCycle:
                 off_line += 1
         if not kept:
             return None, off_line
-        union = np.zeros(np.asarray(kept[0].mask).shape, dtype=bool)
-        for det in kept:
-            union |= np.asarray(det.mask) > 0
+        # Pieces of a broken seam come as separate detections and are joined; a second
+        # detection of the same piece (overlapping the first) would only blur its edges.
+        union = np.asarray(kept[0].mask) > 0
+        for det in kept[1:]:
+            m = np.asarray(det.mask) > 0
+            if np.count_nonzero(m & union) < 0.2 * np.count_nonzero(m):
+                union = union | m
         vs, us = np.nonzero(union)
         box = (float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1))
         return SeamMask(union, max(det.score for det in kept), box, len(kept)), off_line
