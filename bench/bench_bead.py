@@ -57,7 +57,7 @@ def _plan_timed(path: Path, method: str) -> tuple[Any, Any, np.ndarray, float]:
 
     t = time.perf_counter()
     cloud = load_cloud(path)
-    labels, pf = segment_points(thin_for_planning(cloud.points), weights=WEIGHTS, method=method)
+    labels, pf, _ = segment_points(thin_for_planning(cloud.points), weights=WEIGHTS, method=method)
     plan = trace_bead(pf.geometry, labels)
     tp = grinding_toolpath(plan, PlanSettings())
     return plan, tp, labels, time.perf_counter() - t
@@ -86,7 +86,7 @@ def main(out_dir: Path) -> dict[str, Any]:
                 if len(labels) != len(scene.labels):  # plan ran on a thinned cloud
                     from models.bead.infer import segment_points
 
-                    labels, _ = segment_points(scene.points, weights=WEIGHTS, method=m)
+                    labels, _, _ = segment_points(scene.points, weights=WEIGHTS, method=m)
                 row.update(label_metrics(labels, scene.labels))
                 row.update(
                     path_metrics(plan.centerline_m, plan.height_m, scene.centerline, scene.height)
@@ -155,9 +155,10 @@ def main(out_dir: Path) -> dict[str, Any]:
             entry: dict[str, Any] = {"scan": f"{scan.parent.name}/{scan.name}"}
             for m in methods:
                 cloud = load_cloud(scan)
-                labels, pf = segment_points(cloud.points, weights=WEIGHTS, method=m)
+                labels, pf, used = segment_points(cloud.points, weights=WEIGHTS, method=m)
                 try:
                     plan = trace_bead(pf.geometry, labels)
+                    entry[f"{m}_segmenter"] = used
                     entry[f"{m}_path_length_mm"] = round(plan.length_m * 1e3, 1)
                     entry[f"{m}_max_height_mm"] = round(float(plan.height_m.max()) * 1e3, 2)
                 except NothingFoundError as exc:

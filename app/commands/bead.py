@@ -64,11 +64,13 @@ def run(args: argparse.Namespace) -> int:
         from app.bead.plan import thin_for_planning
 
         points = thin_for_planning(points)
-    labels, pf = segment_points(points, weights=args.weights, method=args.method)
+    labels, pf, used = segment_points(points, weights=args.weights, method=args.method)
     t_seg = time.perf_counter() - t0
     if args.action == "segment":
         atomic_write(out, lambda tmp: np.save(tmp, labels.astype(np.uint8)))
-        print(f"{out}: {len(labels)} labels, {int(labels.sum())} bead points, {t_seg:.2f} s")
+        print(
+            f"{out}: {len(labels)} labels, {int(labels.sum())} bead points ({used}), {t_seg:.2f} s"
+        )
         return 0
 
     from app.bead.plan import PlanSettings, grinding_toolpath, robot_check, trace_bead
@@ -111,7 +113,7 @@ def run(args: argparse.Namespace) -> int:
         "points": len(cloud),
         "points_planned": len(points),
         "bead_points_planned": int(labels.sum()),
-        "segmenter": args.method,
+        "segmenter": used,
         "centerline_m": plan.centerline_m.tolist(),
         "height_m": plan.height_m.tolist(),
         "width_m": plan.width_m.tolist(),

@@ -51,17 +51,37 @@ def pointnet_labels(pf: PointFeatures, model: object) -> NDArray[np.uint8]:
 
 def segment_points(
     points: NDArray[np.float64], weights: str | None = DEFAULT_WEIGHTS, method: str = "pointnet"
-) -> tuple[NDArray[np.uint8], PointFeatures]:
-    """Labels (uint8, 1 = bead) in input order and the features they were computed from."""
+) -> tuple[NDArray[np.uint8], PointFeatures, str]:
+    """Labels (uint8, 1 = bead) in input order, the features, and which segmenter decided.
+
+    ``method="pointnet"`` falls back to the geometric labels when the network finds almost
+    no bead where the geometry shows one (see ``fallback_needed``); the third value then
+    reads "classical (fallback)".
+    """
     from models.bead.features import compute_features
 
     pf = compute_features(points)
     if method == "classical":
-        return pf.classical.copy(), pf
+        return pf.classical.copy(), pf, "classical"
     import torch
 
     from models.bead.build import load_weights
 
     torch.set_num_threads(1)  # 2 threads spin-wait on the shared CPU: 25x slower (measured)
     model = load_weights(weights or DEFAULT_WEIGHTS)
-    return pointnet_labels(pf, model), pf
+    labels = pointnet_labels(pf, model)
+    if fallback_needed(labels, pf.classical):
+        return pf.classical.copy(), pf, "classical (fallback)"
+    return labels, pf, "pointnet"
+
+
+def fallback_needed(pointnet: NDArray[np.uint8], classical: NDArray[np.uint8]) -> bool:
+    """True when the PointNet finds under a quarter of the bead the geometry shows.
+
+    The network was trained on synthetic clouds; on a real scan unlike them (measured: the
+    fillet-weld corner scan, 9 bead points where the geometric segmenter finds a 280 mm
+    bead) its features are out of distribution, and the geometric segmenter is the safer
+    answer. On synthetic clouds the two agree within a few per cent, so this never fires.
+    """
+    n_net, n_geo = int(pointnet.sum()), int(classical.sum())
+    return n_geo >= 200 and n_net < 0.25 * n_geo

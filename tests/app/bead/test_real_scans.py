@@ -11,6 +11,7 @@ from app.bead.io import load_cloud
 from app.bead.plan import trace_bead
 from models.bead.infer import segment_points
 
+WEIGHTS = Path(__file__).resolve().parents[3] / "models" / "weights" / "bead.pt"
 SCANS = {  # file -> shortest plausible bead path (m): flat plates ~100 mm, the tube's foot, corner
     "flat/seam_2_seg_1.pcd": 0.07,
     "flat/seam_2_seg_2.pcd": 0.07,
@@ -29,8 +30,9 @@ SCANS = {  # file -> shortest plausible bead path (m): flat plates ~100 mm, the 
     ],
 )
 def test_real_scan_gives_a_path_along_its_bead(external: Path, name: str) -> None:
+    """The shipped segmenter (PointNet, geometric fallback) as `bead plan` runs it."""
     cloud = load_cloud(external / "weld_bead_pcd_steven_augmentus" / "data" / name)
-    labels, pf = segment_points(cloud.points, method="classical")
+    labels, pf, _ = segment_points(cloud.points, weights=str(WEIGHTS), method="pointnet")
     plan = trace_bead(pf.geometry, labels)
     assert plan.length_m > SCANS[name]
     # the path runs over bead points: most stations have bead points within 1.5 mm
