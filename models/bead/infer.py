@@ -76,12 +76,13 @@ def segment_points(
 
 
 def fallback_needed(pointnet: NDArray[np.uint8], classical: NDArray[np.uint8]) -> bool:
-    """True when the PointNet finds under a quarter of the bead the geometry shows.
+    """True when the PointNet finds under 30 % of the bead the geometry shows.
 
-    The network was trained on synthetic clouds; on a real scan unlike them (measured: the
-    fillet-weld corner scan, 9 bead points where the geometric segmenter finds a 280 mm
-    bead) its features are out of distribution, and the geometric segmenter is the safer
-    answer. On synthetic clouds the two agree within a few per cent, so this never fires.
+    The network was trained on synthetic clouds; on real scans unlike them its features are
+    out of distribution (measured bead-point ratios PointNet/geometric: corner scan 0.0003 —
+    9 points where the geometry shows a 280 mm bead —, tube-foot scan 0.27, flat plates 0.68
+    and 0.81), and the geometric segmenter is the safer answer. On 8 synthetic clouds the
+    ratio was 0.48-0.98 (below 1 where the geometric one over-segments), so it does not fire.
     """
     n_net, n_geo = int(pointnet.sum()), int(classical.sum())
-    return n_geo >= 200 and n_net < 0.25 * n_geo
+    return n_geo >= 200 and n_net < 0.3 * n_geo
