@@ -80,6 +80,7 @@ def _frame_for(points: Array) -> tuple[Frame, Mask]:
     none = np.zeros(len(points), dtype=bool)
     sub = points[:: max(1, len(points) // 5000)]  # RANSAC needs no more than a few thousand
     cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sub))
+    o3d.utility.random.seed(0)  # RANSAC draws samples: seeded, the same cloud gives one answer
     (a, b, c, d), _ = cloud.segment_plane(0.5e-3, 3, 150)
     inliers = np.flatnonzero(
         np.abs(points @ np.array([a, b, c]) + d) < 0.5e-3 * np.linalg.norm([a, b, c])
