@@ -283,6 +283,10 @@ class CleaningCycle:
             )
         except NothingFoundError as exc:
             record.message = f"corner not found by the fixed camera: {exc}"
+            if self.reporter:
+                name = self.reporter.fixed_overlay(record, frame.image, None)
+                if name:
+                    record.images.append(name)
             return Phase.FLAGGED
         corner = np.asarray(result.corner_base_m, dtype=np.float64)
         direction = np.asarray(result.seam_direction_base, dtype=np.float64)

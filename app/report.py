@@ -30,7 +30,9 @@ class RunReporter:
     def fixed_overlay(self, record: Any, image: NDArray[np.uint8], result: Any) -> str | None:
         from app.vision.corner_locator import draw_corner
 
-        canvas = draw_corner(image.copy(), result)
+        canvas = image.copy() if result is None else draw_corner(image.copy(), result)
+        if result is None:
+            cv2.putText(canvas, "no corner found", (20, 50), cv2.FONT_HERSHEY_SIMPLEX, 1.4, RED, 3)
         scale = min(1.0, self.max_fixed_width / canvas.shape[1])
         if scale < 1.0:
             canvas = cv2.resize(canvas, None, fx=scale, fy=scale, interpolation=cv2.INTER_AREA)

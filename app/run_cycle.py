@@ -59,21 +59,71 @@ def summarise(corners: list[dict[str, Any]]) -> dict[str, Any]:
     }
 
 
+def _apply_frames(config: StationConfig, frames: int | None) -> StationConfig:
+    if frames is None:
+        return config
+    if config.sim is None:
+        raise InputError("--frames: only the simulated station has frames")
+    if frames <= 0:
+        raise InputError(f"--frames: expected a positive count, got {frames}")
+    return config.model_copy(update={"sim": config.sim.model_copy(update={"frames": frames})})
+
+
+class _StationRunner:
+    """A connected station and its cycle, running the corners of the frames it is given."""
+
+    def __init__(self, config: StationConfig, config_path: Path, out_dir: Path) -> None:
+        self.station = Station(config, config_path)
+        self.reporter = RunReporter(out_dir)
+        self.cycle = CleaningCycle(self.station, self.station.settings(), self.reporter)
+        self._connection = self.station.connected()
+        self._connection.__enter__()
+
+    def close(self) -> None:
+        self._connection.__exit__(None, None, None)
+
+    def run(
+        self, frame_ids: list[int] | None, done: dict[str, dict[str, Any]]
+    ) -> tuple[list[dict[str, Any]], str | None]:
+        """Corner records in order, and the fault that stopped them (None: all done)."""
+        records: list[dict[str, Any]] = []
+        for task in self.station.tasks(frame_ids):
+            if task.key in done:
+                records.append(done[task.key])
+                continue
+            try:
+                records.append(self.cycle.run_corner(task).to_dict())
+            except CycleFaultError as exc:
+                records.append(exc.record.to_dict())
+                return records, f"stopped by a fault at {task.key}: {exc}"
+        return records, None
+
+
+# One runner per worker process, built once by the pool's initializer.
+_WORKER: _StationRunner | None = None
+
+
+def _init_worker(config: StationConfig, config_path: Path, out_dir: Path) -> None:
+    global _WORKER
+    import torch
+
+    torch.set_num_threads(1)  # one core per worker; the workers share the machine
+    _WORKER = _StationRunner(config, config_path, out_dir)
+
+
+def _run_frame(
+    frame_id: int, done: dict[str, dict[str, Any]]
+) -> tuple[list[dict[str, Any]], str | None]:
+    assert _WORKER is not None
+    return _WORKER.run([frame_id], done)
+
+
 def run_station(
     config_path: Path, out_dir: Path, frames: int | None = None, fresh: bool = False
 ) -> dict[str, Any]:
-    config = load_config(config_path, StationConfig)
-    if frames is not None:
-        if config.sim is None:
-            raise InputError("--frames: only the simulated station has frames")
-        if frames <= 0:
-            raise InputError(f"--frames: expected a positive count, got {frames}")
-        config = config.model_copy(update={"sim": config.sim.model_copy(update={"frames": frames})})
+    config = _apply_frames(load_config(config_path, StationConfig), frames)
     digest = _config_digest(config_path, frames)
     done = {} if fresh else _previous(out_dir, digest)
-    station = Station(config, config_path)
-    reporter = RunReporter(out_dir)
-    cycle = CleaningCycle(station, station.settings(), reporter)
     report: dict[str, Any] = {
         "config": str(config_path),
         "config_digest": digest,
@@ -82,25 +132,84 @@ def run_station(
         "status": "running",
         "corners": [],
     }
-    tasks = list(station.tasks())
+    reporter = RunReporter(out_dir)
     start = time.perf_counter()
-    with station.connected():
-        for task in tqdm(tasks, desc="corners", unit="corner", file=sys.stderr):
-            if task.key in done:
-                report["corners"].append(done[task.key])
-                continue
-            try:
-                record = cycle.run_corner(task)
-            except CycleFaultError as exc:
-                report["status"] = f"stopped by a fault at {task.key}: {exc}"
-                report["corners"].append(exc.record.to_dict())
-                break
-            report["corners"].append(record.to_dict())
-            report["summary"] = summarise(report["corners"])
-            reporter.write(report)  # after every corner: a crash keeps what was done
-        else:
-            report["status"] = "finished"
+    workers = config.sim.workers if config.sim is not None else 1
+    if workers <= 1 or config.sim is None or config.sim.frames == 1:
+        fault = _run_in_process(config, config_path, out_dir, done, report, reporter)
+    else:
+        fault = _run_in_workers(config, config_path, out_dir, done, report, reporter, workers)
+    report["status"] = fault or "finished"
     report["wall_s"] = round(time.perf_counter() - start, 2)
     report["summary"] = summarise(report["corners"])
     reporter.write(report)
     return report
+
+
+def _run_in_process(
+    config: StationConfig,
+    config_path: Path,
+    out_dir: Path,
+    done: dict[str, dict[str, Any]],
+    report: dict[str, Any],
+    reporter: RunReporter,
+) -> str | None:
+    runner = _StationRunner(config, config_path, out_dir)
+    try:
+        frame_ids = list(range(config.sim.frames)) if config.sim is not None else [None]
+        for frame_id in tqdm(frame_ids, desc="frames", unit="frame", file=sys.stderr):
+            records, fault = runner.run(None if frame_id is None else [frame_id], done)
+            report["corners"].extend(records)
+            report["summary"] = summarise(report["corners"])
+            reporter.write(report)  # after every frame: a crash keeps what was done
+            if fault:
+                return fault
+    finally:
+        runner.close()
+    return None
+
+
+def _run_in_workers(
+    config: StationConfig,
+    config_path: Path,
+    out_dir: Path,
+    done: dict[str, dict[str, Any]],
+    report: dict[str, Any],
+    reporter: RunReporter,
+    workers: int,
+) -> str | None:
+    """Simulated frames are independent worlds, so they run side by side, one per core.
+    (A real station has one robot: its config has no ``sim:`` and never comes here.)"""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    assert config.sim is not None
+    # Build and connect once here first, so a bad config or an absent device is reported as
+    # such (exit 2), not as a worker that died.
+    _StationRunner(config, config_path, out_dir).close()
+    by_frame: dict[int, list[dict[str, Any]]] = {}
+    fault: str | None = None
+    pool = ProcessPoolExecutor(
+        max_workers=workers,
+        mp_context=multiprocessing.get_context("spawn"),  # no fork of a process using torch
+        initializer=_init_worker,
+        initargs=(config, config_path, out_dir),
+    )
+    try:
+        futures = {pool.submit(_run_frame, f, done): f for f in range(config.sim.frames)}
+        progress = tqdm(total=len(futures), desc="frames", unit="frame", file=sys.stderr)
+        for future in as_completed(futures):
+            records, frame_fault = future.result()
+            by_frame[futures[future]] = records
+            progress.update(1)
+            report["corners"] = [r for f in sorted(by_frame) for r in by_frame[f]]
+            report["summary"] = summarise(report["corners"])
+            reporter.write(report)
+            if frame_fault and fault is None:
+                fault = frame_fault
+                for other in futures:
+                    other.cancel()
+        progress.close()
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
+    return fault

@@ -122,13 +122,16 @@ class Station:
             approach_joint_speed=c.approach_joint_speed_rad_s,
         )
 
-    def tasks(self) -> Iterator[CornerTask]:
+    def tasks(self, frame_ids: list[int] | None = None) -> Iterator[CornerTask]:
+        """The corners to clean: the config's tasks, or each simulated frame's four corners
+        (all frames, or those in ``frame_ids``)."""
         if self.config.sim is None:
             for t in self.config.tasks:
                 yield CornerTask(t.frame_id, t.corner_index, t.profile_height_m, t.profile_width_m)
             return
         assert self.world is not None
-        for frame_id in range(self.config.sim.frames):
+        ids = range(self.config.sim.frames) if frame_ids is None else frame_ids
+        for frame_id in ids:
             scene = self.world.load_frame(frame_id)
             for corner in range(4):
                 yield CornerTask(frame_id, corner, scene.profile_height, scene.profile_width)
@@ -154,6 +157,11 @@ class Station:
     def present(self, task: CornerTask) -> None:
         if self.world is not None:
             self.world.present(task.frame_id, task.corner_index)
+            # camera noise seeded per corner: the same run gives the same images in any order
+            seed = self.config.sim.seed if self.config.sim else 0
+            for k, camera in enumerate((self.fixed_camera, self.wrist_camera)):
+                if isinstance(camera, SimCamera):
+                    camera.reseed([seed, task.frame_id, task.corner_index, k])
         log = getattr(self.robot, "trajectory", None)
         self._pass_mark = log.mark() if log is not None else 0
 

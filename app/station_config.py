@@ -104,6 +104,8 @@ class SimWorldConfig(Config):
     # Radius of the cleaning tool's cut in the simulated flash (m).
     tool_radius_m: float = Field(0.0035, gt=0, le=0.02)
     cluttered: bool | None = None
+    # Frames are independent worlds: run this many side by side (one per core).
+    workers: int = Field(1, ge=1, le=16)
     # A corner counts as clean when less flash than this is left (mm^2): 0.3 mm^2 is under
     # 2x2 wrist-camera pixels at the working height, too small for any camera to find.
     clean_tolerance_mm2: float = Field(0.3, ge=0)

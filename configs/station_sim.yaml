@@ -31,3 +31,7 @@ sim:
   frames: 20
   seed: 7
   tool_radius_m: 0.0035
+  # A cleaning cell keeps its table clear; `cluttered: null` mixes in cluttered tables (rulers,
+  # offcuts, slots) as the locator's own benchmark does.
+  cluttered: false
+  workers: 2                # frames run side by side, one per core

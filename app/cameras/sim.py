@@ -36,6 +36,10 @@ class SimCamera(Camera):
         self.jpeg_quality = jpeg_quality
         self.last_extras: dict[str, Any] = {}
 
+    def reseed(self, seed: int | list[int]) -> None:
+        """Restart the noise stream (per corner, so runs are reproducible in any order)."""
+        self._rng = np.random.default_rng(seed)
+
     def _connect(self) -> None:
         pass
 
