@@ -17,7 +17,7 @@ $(STAMP): requirements.txt pyproject.toml
 	@touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/seampath run --config configs/station_sim.yaml --out $(RUN_DIR)
+	$(BIN)/seampath run --config configs/station_sim.yaml --out $(RUN_DIR) --fresh
 
 # The fast suite; `slow` tests run in test-all.
 test: $(STAMP)
