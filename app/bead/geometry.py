@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.ndimage import uniform_filter
 
-from app.bead.preprocess import keep_largest_cluster, voxel_grid_filter
+from app.bead.preprocess import largest_cluster, voxel_grid_filter
 from app.bead.surface import Frame, Raster, SurfaceModel, fit_surface, principal_frame, robust_sigma
 from app.errors import NothingFoundError
 
@@ -66,22 +66,50 @@ def isolated_points(points: Array, spacing: float, k: int = 3, factor: float = 3
 TALL_M = 8e-3  # beyond this off the dominant plane a point is other geometry, not bead
 
 
+def ransac_plane(
+    points: Array, threshold: float, iterations: int, seed: int = 0
+) -> tuple[float, float, float, float]:
+    """Plane (a, b, c, d), |(a, b, c)| = 1, with most points within ``threshold``: RANSAC.
+
+    Seeded, so one cloud gives one answer. Numpy rather than Open3D's ``segment_plane``:
+    Open3D's import alone costs 0.6-1.1 s of a cold command (measured), and 150 three-point
+    samples scored against a few thousand points is one matrix product.
+    """
+    rng = np.random.default_rng(seed)
+    n = len(points)
+    if n < 3:
+        raise NothingFoundError(f"only {n} points: too few to find a plane")
+    idx = np.array([rng.choice(n, 3, replace=False) for _ in range(iterations)])
+    p0, p1, p2 = points[idx[:, 0]], points[idx[:, 1]], points[idx[:, 2]]
+    normal = np.cross(p1 - p0, p2 - p0)
+    norm = np.linalg.norm(normal, axis=1)
+    ok = norm > 1e-12
+    normal, p0 = normal[ok] / norm[ok, None], p0[ok]
+    if len(normal) == 0:
+        raise NothingFoundError("no plane found: the points are collinear")
+    offset = -(normal * p0).sum(1)
+    inliers = (np.abs(points @ normal.T + offset) < threshold).sum(0)
+    best = int(np.argmax(inliers))
+    # Refine on the best sample's inliers (least squares), as segment_plane does.
+    near = np.abs(points @ normal[best] + offset[best]) < threshold
+    q = points[near]
+    centre = q.mean(0)
+    nrm = np.linalg.svd(q - centre, full_matrices=False)[2][2]
+    return float(nrm[0]), float(nrm[1]), float(nrm[2]), float(-nrm @ centre)
+
+
 def _frame_for(points: Array) -> tuple[Frame, Mask]:
     """The chart's frame, and which points are other geometry standing far off the part.
 
     Normally the principal plane (PCA). When that plane stands more than 60° off the cloud's
-    dominant plane (RANSAC, Open3D) holding at least 30 % of the points, the cloud is no
+    dominant plane (RANSAC) holding at least 30 % of the points, the cloud is no
     height field over its principal plane — a tube standing on a plate, welded round its
     foot — so the chart is the dominant plane and what stands over TALL_M off it is left out.
     """
-    import open3d as o3d
-
     frame = principal_frame(points)
     none = np.zeros(len(points), dtype=bool)
     sub = points[:: max(1, len(points) // 5000)]  # RANSAC needs no more than a few thousand
-    cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(sub))
-    o3d.utility.random.seed(0)  # RANSAC draws samples: seeded, the same cloud gives one answer
-    (a, b, c, d), _ = cloud.segment_plane(0.5e-3, 3, 150)
+    a, b, c, d = ransac_plane(sub, 0.5e-3, 150)
     inliers = np.flatnonzero(
         np.abs(points @ np.array([a, b, c]) + d) < 0.5e-3 * np.linalg.norm([a, b, c])
     )
@@ -105,7 +133,7 @@ def analyse(points: Array, smooth_px: int = 3) -> CloudGeometry:
     # DBSCAN on the voxel means keeps the part and drops stray points and specks.
     # DBSCAN on coarser voxels (cost grows with point count; the part is one blob at 1.5 mm).
     coarse, to_coarse = voxel_grid_filter(vox, 2.5 * FIT_VOXEL)
-    big = keep_largest_cluster(coarse, eps=4 * 2.5 * FIT_VOXEL, min_points=3)
+    big = largest_cluster(coarse, eps=4 * 2.5 * FIT_VOXEL, min_points=3)
     in_big = np.zeros(len(coarse), dtype=bool)
     in_big[big] = True
     part = np.flatnonzero(in_big[to_coarse])

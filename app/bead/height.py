@@ -97,7 +97,33 @@ def measure_profile(path: Array, uv: Array, residual: Array, bead: NDArray[np.bo
             half[i] = hw
             height[i] = _crest(d[core] - c, r[core])
         support[i] = int(sel.sum())
+    partial = _partial_sections(support, half)
+    offset[partial] = height[partial] = half[partial] = np.nan
     return Profile(offset=offset, height=height, half_width=half, support=support)
+
+
+PARTIAL_SUPPORT = 0.5  # a whole cross-section holds at least half the typical point count
+PARTIAL_WIDTH = 0.7  # ... and spans at least 70 % of the bead's local half-width
+WIDTH_WINDOW = 41  # stations (20 mm at 0.5 mm) over which the local half-width is taken
+
+
+def _partial_sections(support: NDArray[np.int64], half: Array) -> NDArray[np.bool_]:
+    """Stations whose cross-section is cut short: at the rim of a scanner hole or dropout.
+
+    A section clipped by a hole still has points on both flanks of what is left, so the
+    flank test passes, but its centre is pulled towards the remaining side and its crest fit
+    sits on a flank (measured: a 7 mm hole across a saddle's bead gave one such station that
+    dragged 15 mm of interpolated height 0.6 mm low). Such a section holds far fewer points
+    than its neighbours and is narrower than the bead there; it is dropped and the gap is
+    bridged from the whole sections on either side.
+    """
+    ok = np.isfinite(half)
+    if ok.sum() < 3:
+        return np.zeros(len(half), dtype=bool)
+    few = support < PARTIAL_SUPPORT * float(np.median(support[ok]))
+    local = median_filter(_fill(half), size=WIDTH_WINDOW, mode="nearest")
+    narrow = half < PARTIAL_WIDTH * local
+    return ok & (few | narrow)
 
 
 def _fill(x: Array) -> Array:

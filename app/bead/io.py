@@ -5,7 +5,8 @@ detects that from the cloud's extent and point spacing, or takes ``units`` from 
 scales to metres. A cloud whose declared units contradict what its numbers say, or whose numbers
 fit no plausible unit, is an ``InputError`` rather than a toolpath a thousand times too large.
 
-Open3D reads and writes PLY/PCD/XYZ (binary PCD with padding fields included); NPY is an
+Open3D reads and writes PLY/PCD/XYZ (binary PCD with padding fields included; binary
+little-endian PLY is read with numpy, see ``_read_ply_fast``); NPY is an
 ``(N, 3)`` float array. Open3D silently drops non-finite points on read, so for PLY/PCD/XYZ we
 count points in the header first and report clouds that lost points as holding NaN/inf values.
 """
@@ -129,6 +130,59 @@ def _read_xyz(path: Path) -> Array:
     return data.reshape(-1, 3)
 
 
+_PLY_TYPES = {
+    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1",
+    "short": "i2", "int16": "i2", "ushort": "u2", "uint16": "u2",
+    "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
+    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+}  # fmt: skip
+
+
+def _read_ply_fast(path: Path) -> Array | None:
+    """x y z of a binary little-endian PLY whose first element is the vertices, with numpy.
+
+    Why our own: this is the format depth cameras and our own writer produce, and reading it
+    with Open3D means importing Open3D (0.6-1.1 s of a cold command, measured). Any other
+    layout (ASCII, big-endian, list properties in the vertices, faces first) returns None
+    and Open3D reads the file. NaN/inf are kept, so ``load_cloud`` can report them.
+    """
+    with path.open("rb") as fh:
+        head = fh.read(65536)
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return None
+    nl = head.find(b"\n", end)
+    if nl < 0:
+        return None
+    lines = head[:end].decode("latin-1").splitlines()
+    if "format binary_little_endian 1.0" not in [ln.strip() for ln in lines]:
+        return None
+    fields: list[tuple[str, str]] = []
+    count = None
+    for ln in lines:
+        parts = ln.split()
+        if not parts:
+            continue
+        if parts[0] == "element":
+            if count is not None:
+                break  # a later element: the vertices come first, stop here
+            if parts[1] != "vertex":
+                return None
+            count = int(parts[2])
+        elif parts[0] == "property" and count is not None:
+            if parts[1] == "list" or parts[1] not in _PLY_TYPES:
+                return None
+            fields.append((parts[2], "<" + _PLY_TYPES[parts[1]]))
+    names = [f[0] for f in fields]
+    if count is None or not {"x", "y", "z"} <= set(names) or len(set(names)) != len(names):
+        return None
+    dtype = np.dtype(fields)
+    data = np.fromfile(path, dtype=dtype, count=count, offset=nl + 1)
+    if len(data) != count:
+        raise InputError(f"{path}: header says {count} points, read {len(data)}")
+    return np.column_stack([data["x"], data["y"], data["z"]]).astype(np.float64)
+
+
 def read_points(path: str | os.PathLike[str]) -> Array:
     """Raw points as float64 ``(N, 3)`` in file units, in file order; InputError on bad files."""
     p = Path(path)
@@ -151,6 +205,8 @@ def read_points(path: str | os.PathLike[str]) -> Array:
         pts = np.asarray(arr[:, :3], dtype=np.float64)
     elif suffix == ".xyz":
         pts = _read_xyz(p)
+    elif suffix == ".ply" and (fast := _read_ply_fast(p)) is not None:
+        pts = fast
     else:
         import open3d as o3d
 

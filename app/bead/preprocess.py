@@ -73,6 +73,39 @@ def keep_largest_cluster(points: Array, eps: float, min_points: int = 5) -> Inde
     return np.flatnonzero(labels == int(np.argmax(counts))).astype(np.int64)
 
 
+def largest_cluster(points: Array, eps: float, min_points: int = 5) -> Index:
+    """``keep_largest_cluster`` with scipy: DBSCAN's largest cluster, without Open3D.
+
+    Same rule as Open3D's DBSCAN: a core point has at least ``min_points`` points (itself
+    included) within ``eps``; clusters are core points linked within ``eps`` plus the border
+    points next to them. Used on the command line's path, where importing Open3D costs
+    0.6-1.1 s (measured) for a few thousand coarse voxels.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
+    n = len(points)
+    if n == 0:
+        raise NothingFoundError("DBSCAN found no cluster of points: the cloud is too sparse")
+    pairs = cKDTree(points).query_pairs(eps, output_type="ndarray")
+    i, j = pairs[:, 0], pairs[:, 1]
+    degree = np.bincount(np.concatenate([i, j]), minlength=n) + 1
+    core = degree >= min_points
+    if not core.any():
+        raise NothingFoundError("DBSCAN found no cluster of points: the cloud is too sparse")
+    both = core[i] & core[j]
+    graph = coo_matrix((np.ones(int(both.sum())), (i[both], j[both])), shape=(n, n))
+    _, comp = connected_components(graph, directed=False)
+    label = np.where(core, comp, -1)
+    # Border points: a non-core point takes the cluster of a core neighbour.
+    for a, b in ((i, j), (j, i)):
+        edge = ~core[a] & core[b]
+        label[a[edge]] = comp[b[edge]]
+    counts = np.bincount(label[label >= 0])
+    return np.flatnonzero(label == int(np.argmax(counts))).astype(np.int64)
+
+
 def estimate_normals(points: Array, radius: float, towards: Array | None = None) -> Array:
     """Unit normals from local PCA within ``radius``; oriented towards ``towards`` if given."""
     import open3d as o3d

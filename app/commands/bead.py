@@ -57,7 +57,9 @@ def run(args: argparse.Namespace) -> int:
     if args.method == "pointnet" and not Path(args.weights).is_file():
         raise InputError(f"--weights: {args.weights}: bead model weights not found")
 
-    from models.bead.infer import segment_points
+    # The numpy PointNet (same weights, same labels as models.bead.infer): torch's import
+    # alone is 1.8-2.8 s of a cold run on this CPU.
+    from app.bead.pointnet_numpy import segment_points
 
     points = cloud.points
     if args.action == "plan":
