@@ -14,6 +14,10 @@ from numpy.typing import NDArray
 
 Array = NDArray[np.float64]
 
+# Up to this many hull vertices all hull pairs are compared at once (an outline's hull has
+# 30-80); beyond it the O(h) calipers sweep.
+_BRUTE_HULL = 256
+
 
 def farthest_pair(points: Array) -> tuple[int, int, float]:
     """Indices (i, j) into ``points`` (n, 2) of the farthest pair, and their distance.
@@ -33,6 +37,19 @@ def farthest_pair(points: Array) -> tuple[int, int, float]:
         proj = centred @ axis
         i, j = int(np.argmin(proj)), int(np.argmax(proj))
         return i, j, float(np.linalg.norm(p[i] - p[j]))
+    if len(hull) <= _BRUTE_HULL:
+        # A seam outline's hull has a few dozen vertices: comparing all pairs of *hull*
+        # vertices is one small vectorised step, far cheaper than the scalar sweep below
+        # (the farthest pair is always a pair of hull vertices, so this is exact).
+        hp = p[hull]
+        d2 = (hp[:, None, 0] - hp[None, :, 0]) ** 2 + (hp[:, None, 1] - hp[None, :, 1]) ** 2
+        a, b = divmod(int(np.argmax(d2)), len(hull))
+        return int(hull[a]), int(hull[b]), float(np.sqrt(d2[a, b]))
+    return _calipers(p, hull)
+
+
+def _calipers(p: Array, hull: NDArray[np.intp]) -> tuple[int, int, float]:
+    """Rotating calipers round the hull ``p[hull]`` (counter-clockwise or clockwise)."""
     # plain floats: the sweep is a short scalar loop, and numpy indexing would dominate it
     xs: list[float] = p[hull, 0].tolist()
     ys: list[float] = p[hull, 1].tolist()

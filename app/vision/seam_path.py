@@ -63,11 +63,24 @@ def gaussian_filter1d(values: Array, sigma: float, mode: str = "nearest") -> Arr
     """
     k = _kernel(round(float(sigma), 3))
     r = (len(k) - 1) // 2
+    n = len(values)
+    padded = np.empty(n + 2 * r)
+    padded[r : r + n] = values
     if mode == "nearest":
-        padded = np.concatenate([np.full(r, values[0]), values, np.full(r, values[-1])])
+        padded[:r] = values[0]
+        padded[r + n :] = values[-1]
     else:
-        padded = np.concatenate([np.zeros(r), values, np.zeros(r)])
+        padded[:r] = 0.0
+        padded[r + n :] = 0.0
     out: Array = np.convolve(padded, k, mode="valid")
+    return out
+
+
+def _smooth_xy(poly: Array, sigma: float, mode: str = "nearest") -> Array:
+    """gaussian_filter1d on both columns of an (n, 2) polyline."""
+    out = np.empty_like(poly)
+    out[:, 0] = gaussian_filter1d(poly[:, 0], sigma, mode)
+    out[:, 1] = gaussian_filter1d(poly[:, 1], sigma, mode)
     return out
 
 
@@ -118,10 +131,33 @@ class SeamPath:
 # --- polyline helpers --------------------------------------------------------------------
 
 
+# The helpers below are called a few dozen times per mask on a few hundred points, where
+# numpy's per-call overhead is most of the cost: they are written with as few calls as the
+# arithmetic allows (np.linalg.norm, np.gradient, np.linspace and np.median each cost more in
+# set-up than in arithmetic here).
+
+
+def _median(values: Array) -> float:
+    """np.median of a 1-D array, without its generic set-up."""
+    a = np.sort(values)
+    n = len(a)
+    if n % 2:
+        return float(a[n // 2])
+    return float((a[n // 2 - 1] + a[n // 2]) / 2)
+
+
+def _norms(vec: Array) -> Array:
+    """Row lengths of an (n, 2) array."""
+    out: Array = np.sqrt(vec[:, 0] * vec[:, 0] + vec[:, 1] * vec[:, 1])
+    return out
+
+
 def arc_length(poly: Array) -> Array:
     """Cumulative arc length (n,) of a polyline (n, 2)."""
-    seg = np.linalg.norm(np.diff(poly, axis=0), axis=1)
-    return np.concatenate([[0.0], np.cumsum(seg)])
+    out = np.zeros(len(poly))
+    if len(poly) > 1:
+        np.cumsum(_norms(poly[1:] - poly[:-1]), out=out[1:])
+    return out
 
 
 def resample(poly: Array, spacing: float | None = None, count: int | None = None) -> Array:
@@ -130,14 +166,25 @@ def resample(poly: Array, spacing: float | None = None, count: int | None = None
     if s[-1] <= 0:
         return poly[:1].copy()
     n = count if count is not None else max(2, int(round(s[-1] / float(spacing or 1.0))) + 1)
-    t = np.linspace(0.0, s[-1], n)
-    return np.stack([np.interp(t, s, poly[:, 0]), np.interp(t, s, poly[:, 1])], axis=1)
+    t = np.arange(n) * (s[-1] / (n - 1)) if n > 1 else np.zeros(1)  # np.linspace(0, L, n)
+    t[-1] = s[-1]
+    out = np.empty((n, 2))
+    out[:, 0] = np.interp(t, s, poly[:, 0])
+    out[:, 1] = np.interp(t, s, poly[:, 1])
+    return out
 
 
 def _frames(poly: Array) -> tuple[Array, Array]:
-    tangent = np.gradient(poly, axis=0)
-    tangent /= np.maximum(np.linalg.norm(tangent, axis=1, keepdims=True), 1e-12)
-    return tangent, np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    """Unit tangents (central differences, one-sided at the ends) and left normals."""
+    tangent = np.empty_like(poly)
+    tangent[1:-1] = (poly[2:] - poly[:-2]) / 2.0
+    tangent[0] = poly[1] - poly[0]
+    tangent[-1] = poly[-1] - poly[-2]
+    tangent /= np.maximum(_norms(tangent), 1e-12)[:, None]
+    normal = np.empty_like(tangent)
+    normal[:, 0] = -tangent[:, 1]
+    normal[:, 1] = tangent[:, 0]
+    return tangent, normal
 
 
 def _fill_gaps(values: Array, have: NDArray[np.bool_]) -> tuple[Array, int, int]:
@@ -204,8 +251,7 @@ def _refine(
     # tangent: near a square end the spine may still curl towards a corner, and the end's
     # edge would then look like a side and pull it further.
     sig = max(4.0, 0.7 * width_hint) / h
-    course = np.stack([gaussian_filter1d(spine[:, i], sig) for i in (0, 1)], axis=1)
-    course_t, _ = _frames(course)
+    course_t, _ = _frames(_smooth_xy(spine, sig))
     along = np.abs(np.einsum("ij,ij->i", outline_tangent, course_t[k])) > _COS_SIDE
     use = along & ~ol.on_border
     n_st = len(spine)
@@ -230,7 +276,7 @@ def _refine(
     # Judge bulges against a reference that cannot follow them: the spine smoothed over a
     # few strip widths. (The spine itself may have been pulled towards a bulge, and then the
     # bulge looks like the strip widening on both sides.)
-    w_med = float(np.median(width))
+    w_med = _median(width)
     tol = max(0.8, 0.1 * w_med)
     mid = (d1 + d2) / 2
     if robust and np.any(
@@ -238,7 +284,7 @@ def _refine(
     ):
         seg = spine[lo : hi + 1]
         sigma_ref = max(20.0, 3.0 * w_med) / h
-        ref = np.stack([gaussian_filter1d(seg[:, i], sigma_ref, mode="nearest") for i in (0, 1)], 1)
+        ref = _smooth_xy(seg, sigma_ref)
         delta = np.einsum("ij,ij->i", seg - ref, normal[lo : hi + 1])
         mid = _robust_mid(d1 + delta, d2 + delta, width, opts) - delta
     mid = gaussian_filter1d(mid, opts.offset_sigma_px / h, mode="nearest")
@@ -269,9 +315,9 @@ def _robust_mid(d1: Array, d2: Array, width: Array, opts: PathOptions) -> Array:
     n = len(width)
     if n < 8:
         return mid
-    sign = 1.0 if float(np.median(d1 - d2)) >= 0 else -1.0
+    sign = 1.0 if _median(d1 - d2) >= 0 else -1.0
     a1, a2 = sign * d1, -sign * d2  # outward distances of the two sides
-    w_med = float(np.median(width))
+    w_med = _median(width)
     sigma = max(6.0, 1.5 * w_med) / opts.spacing_px
     tol = max(0.8, 0.1 * w_med)
     keep = np.ones(n)
@@ -357,37 +403,57 @@ def _extend_straight(line: Array, length: float, spacing: float) -> Array:
     return np.concatenate([head, line, tail])
 
 
-def strip_centerline(ol: Outline, opts: PathOptions, rough: bool = False) -> _Strip:
-    """Centerline of one strip-shaped outline, tip to tip.
+@dataclass(frozen=True)
+class _FirstEstimate:
+    """What the rough and the refined centerline of one outline share (computed once)."""
 
-    ``rough``: stop after the first (arc-length paired) estimate, which is enough to decide
-    how the pieces of a broken seam join up.
-    """
+    spine: Array  # arc-length paired, smoothed, trimmed back by about a width
+    width: float  # median distance between the paired sides
+    label: NDArray[np.bool_]  # per outline point: on the first side
+    outline_tangent: Array
+
+
+def _first_estimate(ol: Outline, opts: PathOptions) -> _FirstEstimate:
     h = opts.spacing_px
     first, second, label = _sides(ol)
     count = max(8, int(round(max(arc_length(first)[-1], arc_length(second)[-1]) / h)))
-    spine = (resample(first, count=count) + resample(second, count=count)) / 2
-    spine = resample(spine, h)
+    a, b = resample(first, count=count), resample(second, count=count)
+    spine = resample((a + b) / 2, h)
     if len(spine) < 4:
         raise NothingFoundError("mask: the seam blob is too short to have a centerline")
-    spine = np.stack([gaussian_filter1d(spine[:, i], 3.0 / h, mode="nearest") for i in (0, 1)], 1)
-    t = np.roll(ol.points, -1, axis=0) - np.roll(ol.points, 1, axis=0)
-    outline_tangent = t / np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-12)
+    spine = _smooth_xy(spine, 3.0 / h)
+    pts = ol.points
+    t = np.empty_like(pts)
+    t[1:-1] = pts[2:] - pts[:-2]
+    t[0] = pts[1] - pts[-1]
+    t[-1] = pts[0] - pts[-2]
+    outline_tangent = t / np.maximum(_norms(t), 1e-12)[:, None]
     # The first spine is poor near the ends (there one side takes in the end cap): cut it
     # back by about a width, and let each round extend it straight again so that the cross-
     # strip pairing decides how far the two sides run parallel.
-    pair_gap = resample(first, count=count) - resample(second, count=count)
-    w_est = float(np.median(np.linalg.norm(pair_gap, axis=1)))
-    w_est = max(w_est, 3.0)
-    spine = _trim(spine, w_est)
+    w_est = max(_median(_norms(a - b)), 3.0)
+    return _FirstEstimate(_trim(spine, w_est), w_est, label, outline_tangent)
+
+
+def strip_centerline(
+    ol: Outline, opts: PathOptions, rough: bool = False, first: _FirstEstimate | None = None
+) -> _Strip:
+    """Centerline of one strip-shaped outline, tip to tip.
+
+    ``rough``: stop after the first (arc-length paired) estimate, which is enough to decide
+    how the pieces of a broken seam join up. ``first``: that estimate, when already made.
+    """
+    h = opts.spacing_px
+    est = first if first is not None else _first_estimate(ol, opts)
+    spine = est.spine
     if rough:
-        line, tips = _extend_to_outline(spine, ol, w_est)
-        return _Strip(centerline=resample(line, h), width=w_est, tips=tips)
-    width = np.array([w_est])
+        line, tips = _extend_to_outline(spine, ol, est.width)
+        return _Strip(centerline=resample(line, h), width=est.width, tips=tips)
+    med_width = est.width
     for _ in range(opts.iterations):
-        grown = _extend_straight(resample(spine, h), 1.5 * float(np.median(width)) + 2.0, h)
-        spine, width = _refine(grown, ol, outline_tangent, label, opts, float(np.median(width)))
-    med_width = float(np.median(width))
+        grown = _extend_straight(resample(spine, h), 1.5 * med_width + 2.0, h)
+        spine, width = _refine(grown, ol, est.outline_tangent, est.label, opts, med_width)
+        med_width = _median(width)
     line, tips = _extend_to_outline(spine, ol, med_width)
     return _Strip(centerline=resample(line, h), width=med_width, tips=tips)
 
@@ -518,10 +584,12 @@ def centerline_from_mask(
     others = sorted(seams[1:] + stubs, key=lambda c: c.blob.area_px, reverse=True)
     joined = [main_comp]
     bridged = None
+    main_first: _FirstEstimate | None = None
     if others:
         # Several blobs: a broken seam, or a seam and clutter. Decide on rough centerlines
         # which continue the largest; measure the result once, bridged.
-        strips = [strip_centerline(main_outline, opts, rough=True)]
+        main_first = _first_estimate(main_outline, opts)
+        strips = [strip_centerline(main_outline, opts, rough=True, first=main_first)]
         used = [main_comp]
         for comp in others:
             ol = outline(comp.crop, comp.origin, size, opts.outline_sigma_px)
@@ -545,13 +613,13 @@ def centerline_from_mask(
                 joined.append(comp)
                 widths.append(st.width)
         if len(joined) > 1:
-            bridged = _bridged_centerline(joined, bridges, float(np.median(widths)), size, opts)
+            bridged = _bridged_centerline(joined, bridges, _median(widths), size, opts)
             if bridged is None:  # the bridges did not make one strip: the main piece alone
                 for comp in joined[1:]:
                     ignored.append(comp.blob.summary("in line with the seam, but not joined"))
                 joined = [main_comp]
     if bridged is None:
-        main = strip_centerline(main_outline, opts)
+        main = strip_centerline(main_outline, opts, first=main_first)
         line, width = main.centerline, main.width
     else:
         line, width = bridged
