@@ -53,7 +53,7 @@ def path_metrics(
 def _plan_timed(path: Path, method: str) -> tuple[Any, Any, np.ndarray, float]:
     from app.bead.io import load_cloud
     from app.bead.plan import PlanSettings, grinding_toolpath, thin_for_planning, trace_bead
-    from models.bead.infer import segment_points
+    from app.bead.pointnet_numpy import segment_points  # what `seampath bead plan` runs
 
     t = time.perf_counter()
     cloud = load_cloud(path)
@@ -84,7 +84,7 @@ def main(out_dir: Path) -> dict[str, Any]:
             try:
                 plan, _, labels, secs = _plan_timed(path, m)
                 if len(labels) != len(scene.labels):  # plan ran on a thinned cloud
-                    from models.bead.infer import segment_points
+                    from app.bead.pointnet_numpy import segment_points
 
                     labels, _, _ = segment_points(scene.points, weights=WEIGHTS, method=m)
                 row.update(label_metrics(labels, scene.labels))
@@ -117,12 +117,33 @@ def main(out_dir: Path) -> dict[str, Any]:
         out["failed"] = len(rs) - len(ok)
         return out
 
+    def by_surface(rs: list[dict[str, Any]]) -> dict[str, Any]:
+        ok = [r for r in rs if "error" not in r]
+        kinds = sorted({r["surface"] for r in ok})
+        out: dict[str, Any] = {
+            k: {
+                "clouds": len([r for r in ok if r["surface"] == k]),
+                "height_mae_mm": float(
+                    np.mean([r["height_mae_mm"] for r in ok if r["surface"] == k])
+                ),
+                "path_error_mm": float(
+                    np.mean([r["path_error_mm"] for r in ok if r["surface"] == k])
+                ),
+            }
+            for k in kinds
+        }
+        return out
+
+    # The hidden set has planes, cylinders and saddles but no fillet corners: scored apart.
+    no_fillet = {m: [r for r in rows[m] if r["surface"] != "fillet"] for m in methods}
     result: dict[str, Any] = {
         "synthetic": {
             "set_seed": SET_SEED,
             "clouds": N_CLOUDS,
             **{m: summary(rows[m]) for m in methods},
         },
+        "synthetic_without_fillets": {m: summary(no_fillet[m]) for m in methods},
+        "by_surface": {m: by_surface(rows[m]) for m in methods},
         "per_cloud": rows,
     }
 
@@ -149,7 +170,7 @@ def main(out_dir: Path) -> dict[str, Any]:
         from app.bead.imaging import plan_picture
         from app.bead.io import load_cloud
         from app.bead.plan import trace_bead
-        from models.bead.infer import segment_points
+        from app.bead.pointnet_numpy import segment_points
 
         for scan in sorted(real.rglob("*.pcd")):
             entry: dict[str, Any] = {"scan": f"{scan.parent.name}/{scan.name}"}

@@ -126,6 +126,49 @@ def _partial_sections(support: NDArray[np.int64], half: Array) -> NDArray[np.boo
     return ok & (few | narrow)
 
 
+CAP_WHOLE = 0.9  # a station before the bead's rounded end spans >= 90 % of the local width
+CAP_BACK = float(np.sqrt(1 - CAP_WHOLE**2))  # where that chord lies past the end, ÷ radius
+
+
+def cap_trim(half: Array, support: NDArray[np.int64], step: float) -> tuple[int, int]:
+    """First and last station (inclusive) of the bead's centerline, its rounded ends cut off.
+
+    A bead ends in a rounded cap: past the end of its centerline the cross-section is a
+    chord of a half-disc, narrower the farther out, and its crest lower. The skeleton runs on
+    into the cap (measured: up to 4.8 mm, its height 0.9 mm low there), so from each end the
+    stations narrower than ``CAP_WHOLE`` of the local half-width r are dropped, and where
+    that happened — a cap, not a bead running off the cloud's edge at full width — the
+    centerline stops a further ``CAP_BACK`` r inwards, where the chord of CAP_WHOLE r lies.
+    Cutting too little overstates the length and understates the height at the ends;
+    cutting too much leaves 1-3 mm of the ends to the lead-in and lead-out.
+    """
+    k = len(half)
+    ok = np.isfinite(half)
+    if ok.sum() < 3:
+        return 0, k - 1
+    # The local width at each end: the median over the first (last) 20 mm measured, taken
+    # one-sided, so the cap's own narrow sections do not pull it down.
+    idx = np.flatnonzero(ok)
+    r_first = float(np.median(half[idx[:WIDTH_WINDOW]]))
+    r_last = float(np.median(half[idx[-WIDTH_WINDOW:]]))
+    first_ok = np.flatnonzero(ok & (half >= CAP_WHOLE * r_first))
+    last_ok = np.flatnonzero(ok & (half >= CAP_WHOLE * r_last))
+    if len(first_ok) == 0 or len(last_ok) == 0:
+        return 0, k - 1
+    first, last = int(first_ok[0]), int(last_ok[-1])
+    if last - first < 2:
+        return 0, k - 1
+    lo, hi = first, last
+    measured = support > 0
+    if measured[:first].sum() >= 2:  # narrow sections before it: a cap
+        first += int(round(CAP_BACK * r_first / step))
+    if measured[last + 1 :].sum() >= 2:
+        last -= int(round(CAP_BACK * r_last / step))
+    if last - first < 2:
+        return lo, hi
+    return first, last
+
+
 def _fill(x: Array) -> Array:
     ok = np.isfinite(x)
     if not ok.any():

@@ -15,7 +15,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.bead.geometry import CloudGeometry
-from app.bead.height import grinding_layers, measure_profile, smooth_series, tangents_2d
+from app.bead.height import (
+    cap_trim,
+    grinding_layers,
+    measure_profile,
+    smooth_series,
+    tangents_2d,
+)
 from app.bead.skeleton import centerline_chart, douglas_peucker, smooth_route
 from app.errors import NothingFoundError
 
@@ -124,8 +130,12 @@ def trace_bead(geom: CloudGeometry, labels: NDArray[np.uint8]) -> BeadPlan:
     measured = prof.support > 0
     if measured.sum() < 2:
         raise NothingFoundError("no bead found: too few measurable cross-sections")
-    # Stations at the very ends with no bead points around them are not bead: drop them.
-    idx = np.flatnonzero(measured)
+    # Stations at the very ends with no bead points around them are not bead, nor those in
+    # the bead's rounded end caps (see cap_trim): drop them.
+    first, last = cap_trim(prof.half_width, prof.support, STEP_M)
+    idx = np.flatnonzero(measured[first : last + 1]) + first
+    if len(idx) < 2:
+        raise NothingFoundError("no bead found: too few measurable cross-sections")
     sl = slice(int(idx[0]), int(idx[-1]) + 1)
     path = path[sl]
     height = np.clip(smooth_series(prof.height[sl], STEP_M), 0, None)

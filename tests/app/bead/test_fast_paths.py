@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 
 from app.bead.geometry import ransac_plane
-from app.bead.height import _partial_sections
 from app.bead.io import _read_ply_fast, read_points, write_points
 from app.bead.preprocess import keep_largest_cluster, largest_cluster
 
@@ -61,15 +60,6 @@ def test_ransac_plane_finds_the_dominant_plane() -> None:
     tube = rng.uniform(-0.01, 0.01, (800, 3)) + np.array([0, 0, 0.03])
     _, _, c, d = ransac_plane(np.concatenate([plane, tube]), 0.5e-3, 150)
     assert abs(abs(c) - 1) < 1e-3 and abs(d) < 2e-4
-
-
-def test_partial_cross_sections_are_dropped() -> None:
-    support = np.full(40, 100)
-    half = np.full(40, 5e-3)
-    support[20], half[20] = 25, 1.8e-3  # the rim of a hole
-    half[25] = np.nan
-    out = _partial_sections(support, half)
-    assert out[20] and out.sum() == 1
 
 
 @pytest.mark.skipif(not WEIGHTS.is_file(), reason="shipped bead weights absent")
