@@ -47,6 +47,10 @@ class Blob:
         }
 
 
+# integer types OpenCV reduces exactly (sums of up to 2**53 stay exact in its float64 sum)
+_CV_INT_TYPES = (np.dtype(np.uint8), np.dtype(np.uint16), np.dtype(np.int16))
+
+
 def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint8]:
     """Check a mask holds exactly two levels and return it as 0/1 uint8 (non-zero = seam).
 
@@ -61,6 +65,17 @@ def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint
             raise InputError(f"{source}: expected a binary (one-channel) mask, got colour pixels")
     if m.ndim != 2 or m.size == 0:
         raise InputError(f"{source}: expected a 2-D mask image, got shape {m.shape}")
+    if m.dtype == np.bool_:
+        m = m.view(np.uint8)
+    if m.dtype in _CV_INT_TYPES:
+        # Fast path (one OpenCV pass each, ~10x cheaper than the numpy checks on 640x480):
+        # background 0 and all seam pixels at the top level <=> min 0 and sum = top * count.
+        m = np.ascontiguousarray(m)
+        low, high, _, _ = cv2.minMaxLoc(m)
+        n_seam = cv2.countNonZero(m)
+        if low == 0 and 0 < n_seam < m.size and cv2.sumElems(m)[0] == high * n_seam:
+            out_fast: NDArray[np.uint8] = (m != 0).view(np.uint8)
+            return out_fast
     top = m.max()
     seam = m != 0
     n_seam = int(np.count_nonzero(seam))
@@ -154,16 +169,26 @@ def _level_outline(crop: NDArray[np.uint8], field: NDArray[np.float32]) -> Array
     contours, _ = cv2.findContours(crop, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         raise InputError("mask: no outline found in the seam component")
-    c = max(contours, key=len).reshape(-1, 2).astype(np.float64)
-    if len(c) < 3:
+    raw = max(contours, key=len)
+    if len(raw) < 3:
         raise InputError("mask: the seam component is too small to have an outline")
-    area = 0.5 * np.sum(c[:, 0] * np.roll(c[:, 1], -1) - np.roll(c[:, 0], -1) * c[:, 1])
-    if area < 0:
+    c = raw.reshape(-1, 2).astype(np.float64)
+    # signed shoelace area (exact on integer pixels): orient the outline counter-clockwise
+    if cv2.contourArea(raw, oriented=True) < 0:
         c = c[::-1]
     # tangent over +-2 pixels smooths the staircase; outward normal for this orientation
-    t = np.roll(c, -2, axis=0) - np.roll(c, 2, axis=0)
-    t /= np.maximum(np.linalg.norm(t, axis=1, keepdims=True), 1e-9)
-    normal = np.stack([t[:, 1], -t[:, 0]], axis=1)
+    n = len(c)
+    if n >= 5:
+        t = np.empty_like(c)  # t[i] = c[i + 2] - c[i - 2], cyclic (np.roll is slow here)
+        t[2:-2] = c[4:] - c[:-4]
+        t[:2] = c[2:4] - c[-2:]
+        t[-2:] = c[:2] - c[-4:-2]
+    else:
+        t = np.roll(c, -2, axis=0) - np.roll(c, 2, axis=0)
+    t /= np.maximum(np.sqrt(t[:, 0] * t[:, 0] + t[:, 1] * t[:, 1]), 1e-9)[:, None]
+    normal = np.empty_like(t)
+    normal[:, 0] = t[:, 1]
+    normal[:, 1] = -t[:, 0]
     map_x = (c[:, 0:1] + normal[:, 0:1] * _STEPS).astype(np.float32)
     map_y = (c[:, 1:2] + normal[:, 1:2] * _STEPS).astype(np.float32)
     f = cv2.remap(field, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)

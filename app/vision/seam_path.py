@@ -346,16 +346,15 @@ def _robust_mid(d1: Array, d2: Array, width: Array, opts: PathOptions) -> Array:
     return out
 
 
-def _ray_hit(origin: Array, direction: Array, poly: Array, max_t: float) -> Array | None:
-    """First point where a ray meets the closed polygon ``poly``, within ``max_t``."""
-    a = poly
-    b = np.roll(poly, -1, axis=0)
-    e = b - a
-    w = a - origin
+def _ray_hit(origin: Array, direction: Array, a: Array, e: Array, max_t: float) -> Array | None:
+    """First point where a ray meets the closed polygon of edges ``a`` -> ``a + e``, within
+    ``max_t``."""
+    w0 = a[:, 0] - origin[0]
+    w1 = a[:, 1] - origin[1]
     den = direction[0] * e[:, 1] - direction[1] * e[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = (w[:, 0] * e[:, 1] - w[:, 1] * e[:, 0]) / den
-        u = (w[:, 0] * direction[1] - w[:, 1] * direction[0]) / den
+        t = (w0 * e[:, 1] - w1 * e[:, 0]) / den
+        u = (w0 * direction[1] - w1 * direction[0]) / den
     ok = np.isfinite(t) & (t > 0) & (t <= max_t) & (u >= 0) & (u <= 1)
     if not np.any(ok):
         return None
@@ -367,11 +366,15 @@ def _extend_to_outline(line: Array, ol: Outline, width: float) -> tuple[Array, t
     """Extend both ends along their tangent to the outline (the strip's tip)."""
     reach = max(3.0 * width, 12.0)
     look = min(len(line) - 1, 6)
+    a = ol.points
+    e = np.empty_like(a)  # edges a[i] -> a[i + 1], closing back to a[0]
+    e[:-1] = a[1:] - a[:-1]
+    e[-1] = a[0] - a[-1]
     hits = []
     for end, prev in ((line[0], line[look]), (line[-1], line[-1 - look])):
         direction = end - prev
-        direction /= max(float(np.linalg.norm(direction)), 1e-12)
-        hits.append(_ray_hit(end, direction, ol.points, reach))
+        direction /= max(float(np.hypot(direction[0], direction[1])), 1e-12)
+        hits.append(_ray_hit(end, direction, a, e, reach))
     parts = []
     if hits[0] is not None:
         parts.append(hits[0][None])
