@@ -292,12 +292,21 @@ def _refine(
     return new, width
 
 
-def _smooth_where(values: Array, weight: Array, sigma: float) -> Array:
+def _smooth_where(values: Array, weight: Array, sigma: float, den: Array | None = None) -> Array:
     """Gaussian smoothing of ``values`` using only stations of non-zero ``weight``
-    (normalised convolution): it bridges the left-out stations from both sides."""
-    den = gaussian_filter1d(weight, sigma, mode="constant")
+    (normalised convolution): it bridges the left-out stations from both sides.
+
+    ``den``: the smoothed weight, when already computed for this weight and sigma."""
+    if den is None:
+        den = _weight_norm(weight, sigma)
     num = gaussian_filter1d(weight * values, sigma, mode="constant")
-    out: Array = num / np.maximum(den, 1e-9)
+    out: Array = num / den
+    return out
+
+
+def _weight_norm(weight: Array, sigma: float) -> Array:
+    """The denominator of _smooth_where (smoothed weight, kept off zero)."""
+    out: Array = np.maximum(gaussian_filter1d(weight, sigma, mode="constant"), 1e-9)
     return out
 
 
@@ -321,28 +330,35 @@ def _robust_mid(d1: Array, d2: Array, width: Array, opts: PathOptions) -> Array:
     sigma = max(6.0, 1.5 * w_med) / opts.spacing_px
     tol = max(0.8, 0.1 * w_med)
     keep = np.ones(n)
-    w_trend = width
     for _ in range(4):
-        w_trend = _smooth_where(width, keep, sigma)
-        keep = (width - w_trend < tol).astype(np.float64)
+        new_keep = (width - _smooth_where(width, keep, sigma) < tol).astype(np.float64)
+        if np.array_equal(new_keep, keep):
+            break  # settled: further rounds would repeat this one
+        keep = new_keep
     bulge = np.convolve(1.0 - keep, np.ones(5), mode="same") > 0
     if not np.any(bulge) or np.all(bulge):
         return mid
     calm = (~bulge).astype(np.float64)
-    w_bridge = _smooth_where(width, calm, sigma)
-    ex1 = a1 - _smooth_where(a1, calm, sigma)
-    ex2 = a2 - _smooth_where(a2, calm, sigma)
-    out = mid.copy()
+    den = _weight_norm(calm, sigma)
+    w_bridge = _smooth_where(width, calm, sigma, den)
+    ex1 = a1 - _smooth_where(a1, calm, sigma, den)
+    ex2 = a2 - _smooth_where(a2, calm, sigma, den)
+    # per bulge (a run of stations [i0, i1)): mean excess width and mean asymmetry, all runs
+    # at once (sums over the runs by reduceat; the padding keeps the last i1 = n in range)
     edges = np.flatnonzero(np.diff(np.concatenate([[0], bulge.astype(np.int8), [0]])))
-    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
-        excess = float(np.mean(width[i0:i1] - w_bridge[i0:i1]))
-        asym = float(np.mean(ex1[i0:i1] - ex2[i0:i1]))
-        if excess <= 0 or abs(asym) < 0.5 * excess:
-            continue  # both sides out alike: the strip widens, the mean is right
-        if asym > 0:  # side 1 bulges: centre from side 2
-            out[i0:i1] = d2[i0:i1] + sign * w_bridge[i0:i1] / 2
-        else:
-            out[i0:i1] = d1[i0:i1] - sign * w_bridge[i0:i1] / 2
+    lengths = edges[1::2] - edges[::2]
+    pad = np.zeros(1)
+    excess = np.add.reduceat(np.concatenate([width - w_bridge, pad]), edges)[::2] / lengths
+    asym = np.add.reduceat(np.concatenate([ex1 - ex2, pad]), edges)[::2] / lengths
+    # both sides out alike (or no excess): the strip widens, the mean is right; else the
+    # centre comes from the calm side (asym > 0: side 1 bulges, centre from side 2)
+    side = np.where((excess <= 0) | (np.abs(asym) < 0.5 * excess), 0, np.sign(asym))
+    per = np.repeat(side, lengths)
+    half = sign * w_bridge[bulge] / 2
+    out = mid.copy()
+    out[bulge] = np.where(
+        per > 0, d2[bulge] + half, np.where(per < 0, d1[bulge] - half, mid[bulge])
+    )
     return out
 
 
