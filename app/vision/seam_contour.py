@@ -231,8 +231,11 @@ def outline(
         sub = np.asarray(
             cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE), np.float32
         )
-    field = np.zeros(crop.shape, np.float32)
-    field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
+    if sub.shape == crop.shape:  # the crop lies inside the image
+        field = sub
+    else:
+        field = np.zeros(crop.shape, np.float32)
+        field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
     # Outside the image the field is 0; the 0.5 level then crosses halfway between the last
     # image pixel and the first outside one: exactly the image edge.
     pts = _level_outline(crop, field) + np.array([x0, y0], dtype=np.float64)

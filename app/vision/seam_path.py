@@ -160,13 +160,18 @@ def arc_length(poly: Array) -> Array:
     return out
 
 
-def resample(poly: Array, spacing: float | None = None, count: int | None = None) -> Array:
-    """Resample a polyline uniformly by arc length, ends kept."""
-    s = arc_length(poly)
+def resample(
+    poly: Array, spacing: float | None = None, count: int | None = None, s: Array | None = None
+) -> Array:
+    """Resample a polyline uniformly by arc length, ends kept (``s``: its arc_length)."""
+    if s is None:
+        s = arc_length(poly)
     if s[-1] <= 0:
         return poly[:1].copy()
     n = count if count is not None else max(2, int(round(s[-1] / float(spacing or 1.0))) + 1)
-    t = np.arange(n) * (s[-1] / (n - 1)) if n > 1 else np.zeros(1)  # np.linspace(0, L, n)
+    if n < 2:
+        return poly[:1].copy()
+    t = np.arange(n) * (s[-1] / (n - 1))  # np.linspace(0, L, n), bit for bit
     t[-1] = s[-1]
     out = np.empty((n, 2))
     out[:, 0] = np.interp(t, s, poly[:, 0])
@@ -257,14 +262,17 @@ def _refine(
     n_st = len(spine)
     station = np.rint(s / h).astype(np.int64)
     inside = (station >= 0) & (station < n_st)
+    # per station and side (side 0: the first), the mean offset: both sides in one bincount
+    sel = use & inside
+    bins = station[sel] + np.where(label[sel], 0, n_st)
+    total = np.bincount(bins, weights=d[sel], minlength=2 * n_st).reshape(2, n_st)
+    count = np.bincount(bins, minlength=2 * n_st).reshape(2, n_st)
+    have = count > 0
+    mean = np.divide(total, count, out=np.zeros((2, n_st)), where=have)
     offsets = []
     spans = []
-    for side in (label, ~label):
-        sel = use & side & inside
-        total = np.bincount(station[sel], weights=d[sel], minlength=n_st)
-        count = np.bincount(station[sel], minlength=n_st)
-        mean = np.divide(total, count, out=np.zeros(n_st), where=count > 0)
-        filled, lo, hi = _fill_gaps(mean, count > 0)
+    for side in (0, 1):
+        filled, lo, hi = _fill_gaps(mean[side], have[side])
         offsets.append(filled)
         spans.append((lo, hi))
     lo = max(spans[0][0], spans[1][0])
@@ -435,8 +443,9 @@ class _FirstEstimate:
 def _first_estimate(ol: Outline, opts: PathOptions) -> _FirstEstimate:
     h = opts.spacing_px
     first, second, label = _sides(ol)
-    count = max(8, int(round(max(arc_length(first)[-1], arc_length(second)[-1]) / h)))
-    a, b = resample(first, count=count), resample(second, count=count)
+    s1, s2 = arc_length(first), arc_length(second)
+    count = max(8, int(round(max(s1[-1], s2[-1]) / h)))
+    a, b = resample(first, count=count, s=s1), resample(second, count=count, s=s2)
     spine = resample((a + b) / 2, h)
     if len(spine) < 4:
         raise NothingFoundError("mask: the seam blob is too short to have a centerline")
