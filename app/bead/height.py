@@ -130,7 +130,12 @@ CAP_WHOLE = 0.9  # a station before the bead's rounded end spans >= 90 % of the 
 CAP_BACK = float(np.sqrt(1 - CAP_WHOLE**2))  # where that chord lies past the end, ÷ radius
 
 
-def cap_trim(half: Array, support: NDArray[np.int64], step: float) -> tuple[int, int]:
+def cap_trim(
+    half: Array,
+    support: NDArray[np.int64],
+    step: float,
+    capped: tuple[bool, bool] = (True, True),
+) -> tuple[int, int]:
     """First and last station (inclusive) of the bead's centerline, its rounded ends cut off.
 
     A bead ends in a rounded cap: past the end of its centerline the cross-section is a
@@ -139,8 +144,11 @@ def cap_trim(half: Array, support: NDArray[np.int64], step: float) -> tuple[int,
     stations narrower than ``CAP_WHOLE`` of the local half-width r are dropped, and where
     that happened — a cap, not a bead running off the cloud's edge at full width — the
     centerline stops a further ``CAP_BACK`` r inwards, where the chord of CAP_WHOLE r lies.
-    Cutting too little overstates the length and understates the height at the ends;
-    cutting too much leaves 1-3 mm of the ends to the lead-in and lead-out.
+    A narrow run longer than r is no round cap but a taper, kept whole; ``capped`` says for
+    each end whether the part goes on beyond it (a bead crossing the cloud's edge obliquely
+    narrows too, but is no cap). Cutting too little
+    overstates the length and understates the height at the ends; cutting too much leaves
+    1-3 mm of the ends to the lead-in and lead-out.
     """
     k = len(half)
     ok = np.isfinite(half)
@@ -158,15 +166,21 @@ def cap_trim(half: Array, support: NDArray[np.int64], step: float) -> tuple[int,
     first, last = int(first_ok[0]), int(last_ok[-1])
     if last - first < 2:
         return 0, k - 1
-    lo, hi = first, last
-    measured = support > 0
-    if measured[:first].sum() >= 2:  # narrow sections before it: a cap
-        first += int(round(CAP_BACK * r_first / step))
-    if measured[last + 1 :].sum() >= 2:
-        last -= int(round(CAP_BACK * r_last / step))
-    if last - first < 2:
-        return lo, hi
-    return first, last
+    measured = np.flatnonzero(support > 0)
+    if len(measured) == 0:
+        return 0, k - 1
+    m0, m1 = int(measured[0]), int(measured[-1])
+    # The narrow run of a round cap reaches at most one radius past the centerline's end; a
+    # longer one is a bead tapering over centimetres (the real scans: 10-28 mm were cut when
+    # this was not told apart), which is bead to grind: it is kept whole.
+    lo, hi = m0, m1
+    if capped[0] and 2 <= first - m0 <= round(r_first / step):
+        lo = first + int(round(CAP_BACK * r_first / step))
+    if capped[1] and 2 <= m1 - last <= round(r_last / step):
+        hi = last - int(round(CAP_BACK * r_last / step))
+    if hi - lo < 2:
+        return m0, m1
+    return lo, hi
 
 
 def _fill(x: Array) -> Array:

@@ -27,10 +27,9 @@ def plan_picture(
     title: str = "",
     max_cut_m: float = 0.5e-3,
 ) -> Path:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    # A bare Figure (no pyplot): no GUI backend is chosen or imported, and savefig renders
+    # with Agg; pyplot's import alone was 0.15-0.3 s of a cold command (measured).
+    from matplotlib.figure import Figure
 
     from app.bead.segment import residual_image
 
@@ -38,7 +37,8 @@ def plan_picture(
     img = residual_image(geom) * 1e3
     extent = [r.lo[1] * 1e3, (r.lo[1] + r.px * r.shape[1]) * 1e3, r.lo[0] * 1e3,
               (r.lo[0] + r.px * r.shape[0]) * 1e3]  # fmt: skip
-    fig, axes = plt.subplots(1, 2, figsize=(13, 5.5), gridspec_kw={"width_ratios": [1.2, 1]})
+    fig = Figure(figsize=(13, 5.5))
+    axes = fig.subplots(1, 2, gridspec_kw={"width_ratios": [1.2, 1]})
     ax = axes[0]
     top = np.nanquantile(img, 0.995) if np.isfinite(img).any() else 1.0
     im = ax.imshow(
@@ -83,7 +83,4 @@ def plan_picture(
     def _write(tmp: Path) -> None:
         fig.savefig(tmp, dpi=90, format="png")
 
-    try:
-        return atomic_write(path, _write)
-    finally:
-        plt.close(fig)
+    return atomic_write(path, _write)

@@ -99,6 +99,34 @@ def bead_mask_image(geom: CloudGeometry, labels: NDArray[np.uint8]) -> NDArray[n
     return np.asarray(bead)
 
 
+def _part_beyond_ends(geom: CloudGeometry, path: Array, prof: Any) -> tuple[bool, bool]:
+    """Whether the part's surface goes on past each end of the bead (so the end is a cap).
+
+    Probed along the path's tangent from its last measured station, 1 to 2 half-widths out
+    (a round cap reaches one half-width past the centerline's end): where the scanner saw
+    the part there, the bead ended on it; where it saw nothing, the bead ran off the cloud.
+    """
+    from scipy import ndimage
+
+    measured = np.flatnonzero(prof.support > 0)
+    hw = prof.half_width[np.isfinite(prof.half_width)]
+    if len(measured) < 2 or len(hw) == 0:
+        return False, False
+    r = float(np.median(hw))
+    seen = ndimage.maximum_filter(geom.counts > 0, size=3)  # dropouts are not edges
+    t = tangents_2d(path)
+    out = []
+    for i, sign in ((int(measured[0]), -1.0), (int(measured[-1]), 1.0)):
+        ds = np.linspace(1.0, 2.0, 5)[:, None] * r
+        probe = path[i] + sign * t[i] * ds
+        inside = (probe >= geom.raster.lo).all(1) & (
+            probe < geom.raster.lo + geom.raster.px * np.array(geom.raster.shape)
+        ).all(1)
+        hits = inside & geom.raster.lookup(seen, probe)
+        out.append(bool(hits.mean() >= 0.6))
+    return out[0], out[1]
+
+
 def trace_bead(geom: CloudGeometry, labels: NDArray[np.uint8]) -> BeadPlan:
     """Centerline on the part surface and height along it, from per-point labels."""
     bead = (labels == 1) & ~geom.outlier
@@ -132,7 +160,9 @@ def trace_bead(geom: CloudGeometry, labels: NDArray[np.uint8]) -> BeadPlan:
         raise NothingFoundError("no bead found: too few measurable cross-sections")
     # Stations at the very ends with no bead points around them are not bead, nor those in
     # the bead's rounded end caps (see cap_trim): drop them.
-    first, last = cap_trim(prof.half_width, prof.support, STEP_M)
+    first, last = cap_trim(
+        prof.half_width, prof.support, STEP_M, capped=_part_beyond_ends(geom, path, prof)
+    )
     idx = np.flatnonzero(measured[first : last + 1]) + first
     if len(idx) < 2:
         raise NothingFoundError("no bead found: too few measurable cross-sections")

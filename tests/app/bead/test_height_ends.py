@@ -43,3 +43,33 @@ def test_round_caps_are_cut_back_to_the_centerline_end(r_mm: float, body: int) -
 def test_a_bead_running_off_the_cloud_at_full_width_is_not_cut() -> None:
     half = np.full(60, 5e-3)
     assert cap_trim(half, np.full(60, 100), STEP) == (0, 59)
+
+
+def test_a_long_taper_is_kept() -> None:
+    r = 5e-3
+    taper = np.linspace(1e-3, r, 60)  # 30 mm of a narrowing real bead end
+    half = np.concatenate([taper, np.full(100, r)])
+    first, last = cap_trim(half, np.full(len(half), 100), STEP)
+    assert (first, last) == (0, len(half) - 1)
+
+
+def test_an_end_on_the_part_is_a_cap_one_at_the_cloud_edge_is_not() -> None:
+    from types import SimpleNamespace
+
+    from app.bead.height import Profile
+    from app.bead.plan import _part_beyond_ends
+    from app.bead.surface import Raster
+
+    raster = Raster(lo=np.array([0.0, 0.0]), px=0.5e-3, shape=(200, 100))  # 100 x 50 mm
+    counts = np.ones(raster.shape)
+    counts[180:] = 0  # the cloud ends at u = 90 mm
+    geom = SimpleNamespace(raster=raster, counts=counts)
+    path = np.column_stack([np.linspace(20e-3, 88e-3, 137), np.full(137, 25e-3)])
+    k = len(path)
+    prof = Profile(
+        offset=np.zeros(k),
+        height=np.ones(k),
+        half_width=np.full(k, 5e-3),
+        support=np.full(k, 100, dtype=np.int64),
+    )
+    assert _part_beyond_ends(geom, path, prof) == (True, False)  # type: ignore[arg-type]
