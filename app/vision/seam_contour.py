@@ -123,9 +123,14 @@ def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
         x, y, w, h = cv2.boundingRect(c)
         crop = np.zeros((h + 2 * pad, w + 2 * pad), np.uint8)
         cv2.drawContours(crop, [c], -1, 1, thickness=cv2.FILLED, offset=(pad - x, pad - y))
-        area = int(np.count_nonzero(crop))
-        m = cv2.moments(crop, binaryImage=True)
-        centroid = (m["m10"] / m["m00"] + x - pad, m["m01"] / m["m00"] + y - pad)
+        # pixel count and first moments from the row and column sums (exact integers; half
+        # the cost of cv2.moments, which also computes the second and third moments)
+        cols = cv2.reduce(crop, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()
+        rows = cv2.reduce(crop, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()
+        area = int(cols.sum())
+        m10 = float(cols @ np.arange(len(cols)))
+        m01 = float(rows @ np.arange(len(rows)))
+        centroid = (m10 / area + x - pad, m01 / area + y - pad)
         if len(c) >= 2:
             (_, _), (rw, rh), _ = cv2.minAreaRect(c)
             length = float(max(rw, rh)) + 1.0  # pixel centres -> pixel extents

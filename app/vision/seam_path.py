@@ -629,11 +629,10 @@ def centerline_from_mask(
             used.append(comp)
         rough_line, _, bridges = _join(strips, opts)
         widths = [strips[0].width]
+        rough_tree = cKDTree(rough_line)  # one tree for all the pieces' checks
         for comp, st in zip(used[1:], strips[1:], strict=True):
-            if (
-                np.min(_distances(st.centerline[:: max(1, len(st.centerline) // 8)], rough_line))
-                > 1.0
-            ):
+            probe = st.centerline[:: max(1, len(st.centerline) // 8)]
+            if float(np.min(rough_tree.query(probe)[0])) > 1.0:
                 stub = comp.blob.elongation < opts.min_elongation
                 reason = "not elongated" if stub else "another elongated blob, not in line"
                 ignored.append(comp.blob.summary(reason))
@@ -721,13 +720,6 @@ def _bridged_centerline(
     except NothingFoundError:
         return None
     return strip.centerline, strip.width
-
-
-def _distances(points: Array, line: Array) -> Array:
-    """Distance of each point to the nearest vertex of a densely sampled line."""
-    d, _ = cKDTree(line).query(points)
-    out: Array = np.asarray(d, dtype=np.float64)
-    return out
 
 
 def _is_simple(line: Array) -> bool:
