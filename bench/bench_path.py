@@ -15,7 +15,9 @@ whose every such point is within 2 px; the endpoint error (the larger of the two
 distances). ``ms`` is what the path reports (wall clock of centerline_from_mask); CPU ms is
 measured alongside because the benchmark machine is shared. The original algorithm
 (app.vision.path_literal: all pairs + index midpoints) takes about a second a mask, so it
-runs on every ``literal_every``-th mask; the speed ratio is measured on exactly those masks.
+runs on every ``literal_every``-th mask; the speed ratio is measured on exactly those masks,
+in wall clock (``speed_ratio_median``, ours as reported in ``ms``) and in CPU time
+(``speed_ratio_cpu_median``, both by time.process_time).
 """
 
 from __future__ import annotations
@@ -51,7 +53,9 @@ def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> di
     failures = 0
     lit_d: list[np.ndarray] = []
     lit_s: list[float] = []
+    lit_cpu_s: list[float] = []
     ours_s_same: list[float] = []
+    ours_cpu_s_same: list[float] = []
     for k, (mask, truth) in enumerate(cases):
         c0 = time.process_time()
         try:
@@ -67,10 +71,13 @@ def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> di
         per_max.append(float(d.max()))
         endpoint.append(centerline_errors(seam.centerline_px, truth)["endpoint"])
         if literal_every and k % literal_every == 0:
+            c0 = time.process_time()
             t0 = time.perf_counter()
             lit = literal_centerline(mask)
             lit_s.append(time.perf_counter() - t0)
+            lit_cpu_s.append(time.process_time() - c0)
             ours_s_same.append(seam.ms / 1e3)
+            ours_cpu_s_same.append(cpu_ms[-1] / 1e3)
             lit_d.append(point_to_polyline(_middle(truth), lit))
     pooled = np.concatenate(dists) if dists else np.array([np.nan])
     out: dict[str, Any] = {
@@ -87,6 +94,7 @@ def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> di
         "ms_p95": round(float(np.percentile(ms, 95)), 3),
         "ms_max": round(float(np.max(ms)), 3),
         "cpu_ms_median": round(float(np.median(cpu_ms)), 3),
+        "cpu_ms_p95": round(float(np.percentile(cpu_ms, 95)), 3),
     }
     if lit_s:
         lp = np.concatenate(lit_d)
@@ -97,6 +105,12 @@ def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> di
             "s_median": round(float(np.median(lit_s)), 3),
             "ours_ms_median_same_masks": round(float(np.median(ours_s_same)) * 1e3, 3),
             "speed_ratio_median": round(float(np.median(lit_s) / np.median(ours_s_same)), 1),
+            # the same ratio in CPU time (process_time): steadier on a shared machine
+            "cpu_s_median": round(float(np.median(lit_cpu_s)), 3),
+            "ours_cpu_ms_median_same_masks": round(float(np.median(ours_cpu_s_same)) * 1e3, 3),
+            "speed_ratio_cpu_median": round(
+                float(np.median(lit_cpu_s) / np.median(ours_cpu_s_same)), 1
+            ),
         }
     return out
 

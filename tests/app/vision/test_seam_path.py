@@ -29,6 +29,19 @@ def test_farthest_pair_matches_all_pairs(n: int, aspect: float, seed: int) -> No
     assert np.linalg.norm(pts[i] - pts[j]) == pytest.approx(d)
 
 
+@settings(max_examples=20, deadline=None)
+@given(st.integers(400, 900), st.floats(0.5, 2.0), st.integers(0, 2**31 - 1))
+def test_farthest_pair_large_hull_uses_calipers_exactly(n: int, aspect: float, seed: int) -> None:
+    """Points on an ellipse: every point is a hull vertex, more than the all-hull-pairs step
+    takes, so the rotating calipers sweep answers; it must agree with all pairs."""
+    rng = np.random.default_rng(seed)
+    angle = np.sort(rng.uniform(0, 2 * np.pi, n))
+    pts = np.stack([aspect * 100 * np.cos(angle), 100 * np.sin(angle)], axis=1)
+    i, j, d = farthest_pair(pts)
+    assert d == pytest.approx(farthest_pair_brute(pts)[2], abs=1e-9)
+    assert np.linalg.norm(pts[i] - pts[j]) == pytest.approx(d)
+
+
 def test_farthest_pair_collinear_and_tiny() -> None:
     line = np.stack([np.arange(10.0), 2 * np.arange(10.0)], axis=1)
     i, j, d = farthest_pair(line)
