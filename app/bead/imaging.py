@@ -78,7 +78,7 @@ def plan_picture(
         ax.legend(fontsize=7, loc="lower center")
     else:
         ax.text(0.5, 0.5, "no bead found", ha="center", va="center", transform=ax.transAxes)
-    fig.tight_layout()
+    fig.subplots_adjust(left=0.05, right=0.95, bottom=0.1, top=0.93, wspace=0.28)
 
     def _write(tmp: Path) -> None:
         fig.savefig(tmp, dpi=90, format="png")
