@@ -123,7 +123,7 @@ def _partial_sections(support: NDArray[np.int64], half: Array) -> NDArray[np.boo
     few = support < PARTIAL_SUPPORT * float(np.median(support[ok]))
     local = median_filter(_fill(half), size=WIDTH_WINDOW, mode="nearest")
     narrow = half < PARTIAL_WIDTH * local
-    return ok & (few | narrow)
+    return np.asarray(ok & (few | narrow), dtype=bool)
 
 
 CAP_WHOLE = 0.9  # a station before the bead's rounded end spans >= 90 % of the local width

@@ -45,7 +45,7 @@ _DTYPES = {
 def _rebuild_tensor(storage: Any, offset: int, size: Any, stride: Any, *_: Any) -> NDArray[Any]:
     itemsize = storage.dtype.itemsize
     if len(size) == 0:
-        return storage[offset : offset + 1].reshape(()).copy()
+        return np.array(storage[offset : offset + 1].reshape(()))
     view = np.lib.stride_tricks.as_strided(
         storage[offset:], shape=tuple(size), strides=tuple(s * itemsize for s in stride)
     )
