@@ -3,7 +3,9 @@
 The original method compared all pairs (O(n^2): 3.7 s for a 1,400-point contour in Python).
 The farthest pair of a set is always a pair of convex-hull vertices that are *antipodal* (they
 admit parallel supporting lines), and rotating calipers visit all O(h) antipodal pairs in one
-sweep round the hull.
+sweep round the hull. A seam outline's hull has only 30-80 vertices, and there comparing all
+hull pairs in one vectorised step (O(h^2) on a tiny h, ~10 us) beats the scalar sweep (~100 us
+in Python); hulls above ``_BRUTE_HULL`` vertices take the sweep.
 """
 
 from __future__ import annotations
