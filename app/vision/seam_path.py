@@ -231,6 +231,45 @@ def _sides(ol: Outline) -> tuple[Array, Array, NDArray[np.bool_]]:
     return first, second, label
 
 
+def _nearest_vertex(
+    spine: Array, s_spine: Array, tangent: Array, pts: Array, station: Array, h: float
+) -> NDArray[np.intp]:
+    """Index of the spine vertex nearest to each point: what cKDTree(spine).query(pts)
+    gives, found from a rough ``station`` per point at a fraction of a tree query's cost
+    (~0.3 us a point here, most of a refinement round).
+
+    Two projection steps onto the tangent put each point at its foot; then each index moves
+    to a neighbour while that neighbour is nearer (the exact test for the two vertices:
+    p is nearer v[k+1] than v[k] iff (p - v[k]).(v[k+1] - v[k]) > |v[k+1] - v[k]|^2 / 2).
+    Points still moving after a few steps (a fold, a far jump) get the tree's answer.
+    """
+    n = len(spine)
+    last = n - 1
+    k = np.clip(np.rint(station / h), 0, last).astype(np.intp)
+    for _ in range(2):
+        rel = pts - spine[k]
+        s = s_spine[k] + rel[:, 0] * tangent[k, 0] + rel[:, 1] * tangent[k, 1]
+        k = np.clip(np.rint(s / h), 0, last).astype(np.intp)
+    seg = np.empty_like(spine)  # seg[i] = v[i + 1] - v[i]; the last one never used
+    seg[:-1] = spine[1:] - spine[:-1]
+    seg[-1] = 0.0
+    half = (seg[:, 0] * seg[:, 0] + seg[:, 1] * seg[:, 1]) / 2
+    todo = np.arange(len(pts))  # points that may still move (after the first pass: few)
+    for _ in range(8):
+        kt, p = k[todo], pts[todo]
+        rel = p - spine[kt]
+        km = np.maximum(kt - 1, 0)
+        up = (kt < last) & (rel[:, 0] * seg[kt, 0] + rel[:, 1] * seg[kt, 1] > half[kt])
+        down = (kt > 0) & (rel[:, 0] * seg[km, 0] + rel[:, 1] * seg[km, 1] < -half[km])
+        moving = up | down
+        if not moving.any():
+            return k
+        todo = todo[moving]
+        k[todo] = (kt + up.astype(np.intp) - (down & ~up))[moving]
+    k[todo] = cKDTree(spine).query(pts[todo])[1]
+    return k
+
+
 def _refine(
     spine: Array,
     ol: Outline,
@@ -239,16 +278,23 @@ def _refine(
     opts: PathOptions,
     width_hint: float,
     robust: bool = True,
-) -> tuple[Array, Array]:
-    """One round of cross-strip pairing. Returns the new centerline and per-station widths.
+    station: Array | None = None,
+) -> tuple[Array, Array, Array, int]:
+    """One round of cross-strip pairing.
 
+    Returns the new centerline (stations lo..hi of ``spine`` moved along their normals), the
+    per-station widths, each outline point's station along ``spine``, and lo.
     ``robust``: guard against bulges on one side (see _robust_mid). On by default in every
     round: a spine pulled towards a bulge in an early round is not fully pulled back later.
+    ``station``: rough stations of the outline points along ``spine`` (else a k-d tree).
     """
     h = opts.spacing_px
     s_spine = arc_length(spine)
     tangent, normal = _frames(spine)
-    _, k = cKDTree(spine).query(ol.points)
+    if station is None:
+        _, k = cKDTree(spine).query(ol.points)
+    else:
+        k = _nearest_vertex(spine, s_spine, tangent, ol.points, station, h)
     rel = ol.points - spine[k]
     s = s_spine[k] + np.einsum("ij,ij->i", rel, tangent[k])
     d = np.einsum("ij,ij->i", rel, normal[k])
@@ -297,7 +343,7 @@ def _refine(
         mid = _robust_mid(d1 + delta, d2 + delta, width, opts) - delta
     mid = gaussian_filter1d(mid, opts.offset_sigma_px / h, mode="nearest")
     new = spine[lo : hi + 1] + normal[lo : hi + 1] * mid[:, None]
-    return new, width
+    return new, width, s, lo
 
 
 def _smooth_where(values: Array, weight: Array, sigma: float, den: Array | None = None) -> Array:
@@ -408,13 +454,15 @@ def _extend_to_outline(line: Array, ol: Outline, width: float) -> tuple[Array, t
     return np.concatenate(parts), (hits[0] is not None, hits[1] is not None)
 
 
-def _trim(line: Array, length: float) -> Array:
+def _trim(line: Array, length: float) -> tuple[Array, int]:
+    """Cut ``length`` off both ends of a line longer than 2.5 ``length``; also returns how
+    many vertices went from the start."""
     s = arc_length(line)
     if s[-1] <= 2.5 * length:
-        return line
+        return line, 0
     keep = (s >= length) & (s <= s[-1] - length)
     out: Array = line[keep]
-    return out
+    return out, int(np.argmax(keep))
 
 
 def _extend_straight(line: Array, length: float, spacing: float) -> Array:
@@ -438,19 +486,30 @@ class _FirstEstimate:
     width: float  # median distance between the paired sides
     label: NDArray[np.bool_]  # per outline point: on the first side
     outline_tangent: Array
+    station: Array  # per outline point: its rough station along ``spine`` (warm start)
 
 
 def _first_estimate(ol: Outline, opts: PathOptions) -> _FirstEstimate:
     h = opts.spacing_px
     first, second, label = _sides(ol)
     s1, s2 = arc_length(first), arc_length(second)
+    # Each outline point's rough station: its side's arc-length share of the midline's length
+    # (what the arc-length pairing below assumes). It only seeds _nearest_vertex.
+    pts = ol.points
+    n_pts = len(pts)
+    i0 = int(np.argmax(label))
+    frac = np.empty(n_pts)
+    frac[i0 : i0 + len(first)] = s1 / max(s1[-1], 1e-12)
+    back = (i0 - np.arange(len(second))) % n_pts  # outline index of each point of ``second``
+    frac[back[1:-1]] = (s2 / max(s2[-1], 1e-12))[1:-1]
     count = max(8, int(round(max(s1[-1], s2[-1]) / h)))
     a, b = resample(first, count=count, s=s1), resample(second, count=count, s=s2)
-    spine = resample((a + b) / 2, h)
+    mid = (a + b) / 2
+    s_mid = arc_length(mid)
+    spine = resample(mid, h, s=s_mid)
     if len(spine) < 4:
         raise NothingFoundError("mask: the seam blob is too short to have a centerline")
     spine = _smooth_xy(spine, 3.0 / h)
-    pts = ol.points
     t = np.empty_like(pts)
     t[1:-1] = pts[2:] - pts[:-2]
     t[0] = pts[1] - pts[-1]
@@ -460,7 +519,9 @@ def _first_estimate(ol: Outline, opts: PathOptions) -> _FirstEstimate:
     # back by about a width, and let each round extend it straight again so that the cross-
     # strip pairing decides how far the two sides run parallel.
     w_est = max(_median(_norms(a - b)), 3.0)
-    return _FirstEstimate(_trim(spine, w_est), w_est, label, outline_tangent)
+    trimmed, cut = _trim(spine, w_est)
+    station = frac * s_mid[-1] - cut * h
+    return _FirstEstimate(trimmed, w_est, label, outline_tangent, station)
 
 
 def strip_centerline(
@@ -478,9 +539,14 @@ def strip_centerline(
         line, tips = _extend_to_outline(spine, ol, est.width)
         return _Strip(centerline=resample(line, h), width=est.width, tips=tips)
     med_width = est.width
+    station = est.station  # of the outline points along ``spine``
     for _ in range(opts.iterations):
         grown = _extend_straight(resample(spine, h), 1.5 * med_width + 2.0, h)
-        spine, width = _refine(grown, ol, est.outline_tangent, est.label, opts, med_width)
+        head = int(np.ceil((1.5 * med_width + 2.0) / h)) * h  # the extension before it
+        spine, width, s, lo = _refine(
+            grown, ol, est.outline_tangent, est.label, opts, med_width, station=station + head
+        )
+        station = s - lo * h
         med_width = _median(width)
     line, tips = _extend_to_outline(spine, ol, med_width)
     return _Strip(centerline=resample(line, h), width=med_width, tips=tips)
