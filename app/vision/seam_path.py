@@ -238,18 +238,21 @@ def _nearest_vertex(
     gives, found from a rough ``station`` per point at a fraction of a tree query's cost
     (~0.3 us a point here, most of a refinement round).
 
-    Two projection steps onto the tangent put each point at its foot; then each index moves
-    to a neighbour while that neighbour is nearer (the exact test for the two vertices:
-    p is nearer v[k+1] than v[k] iff (p - v[k]).(v[k+1] - v[k]) > |v[k+1] - v[k]|^2 / 2).
-    Points still moving after a few steps (a fold, a far jump) get the tree's answer.
+    One projection step onto the tangent at the guess puts each point near its foot; then
+    each index moves to a neighbour while that neighbour is nearer (the exact test for two
+    vertices: p is nearer v[k+1] than v[k] iff (p - v[k]).(v[k+1] - v[k]) > |v[k+1] - v[k]|^2
+    / 2). Points still moving after a few steps (a fold, a far jump) get the tree's answer.
+    The result is the nearest vertex along the point's own stretch of spine; it differs from
+    the tree's only where another stretch comes nearer: 50 of 165,000 outline points on the
+    path benchmark (its 100 synthetic paths unchanged; 3 of its 40 wrist paths move, by up to
+    1.4 px, with the same error figures).
     """
     n = len(spine)
     last = n - 1
     k = np.clip(np.rint(station / h), 0, last).astype(np.intp)
-    for _ in range(2):
-        rel = pts - spine[k]
-        s = s_spine[k] + rel[:, 0] * tangent[k, 0] + rel[:, 1] * tangent[k, 1]
-        k = np.clip(np.rint(s / h), 0, last).astype(np.intp)
+    rel = pts - spine[k]
+    s = s_spine[k] + rel[:, 0] * tangent[k, 0] + rel[:, 1] * tangent[k, 1]
+    k = np.clip(np.rint(s / h), 0, last).astype(np.intp)
     seg = np.empty_like(spine)  # seg[i] = v[i + 1] - v[i]; the last one never used
     seg[:-1] = spine[1:] - spine[:-1]
     seg[-1] = 0.0
