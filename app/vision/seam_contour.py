@@ -194,8 +194,10 @@ def _level_outline(crop: NDArray[np.uint8], field: NDArray[np.float32]) -> Array
     normal = np.empty_like(t)
     normal[:, 0] = t[:, 1]
     normal[:, 1] = -t[:, 0]
-    map_x = (c[:, 0:1] + normal[:, 0:1] * _STEPS).astype(np.float32)
-    map_y = (c[:, 1:2] + normal[:, 1:2] * _STEPS).astype(np.float32)
+    # sample positions in float32, what remap takes (float64 then a cast costs twice as much)
+    c32, n32 = c.astype(np.float32), normal.astype(np.float32)
+    map_x = c32[:, 0:1] + n32[:, 0:1] * _STEPS
+    map_y = c32[:, 1:2] + n32[:, 1:2] * _STEPS
     f = cv2.remap(field, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
     above = f >= 0.5
     # first step, going outwards, where the field falls below 0.5
