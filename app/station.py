@@ -182,6 +182,14 @@ class Station:
             approach_height_m=c.approach_height_m,
             heading=c.heading,
         )
+        # Cut in the direction that keeps the tool's heading nearest the wrist's current one:
+        # with a "chord" heading the other way round would turn the wrist half a turn, which
+        # validation rightly refuses as a joint jump.
+        from calibration.se3 import rotvec_to_matrix
+
+        tcp_x = rotvec_to_matrix(self.robot.state().tcp_pose[3:])[:, 0]
+        if float(np.dot(centerline_base[-1] - centerline_base[0], tcp_x)) < 0.0:
+            centerline_base = centerline_base[::-1]
         # The top face is flat and level: its normal is the base z axis.
         return plan(centerline_base, (0.0, 0.0, 1.0), config)
 
