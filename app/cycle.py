@@ -164,18 +164,41 @@ class Reporter(Protocol):
 def residual_pass(
     points_base: NDArray[np.float64], direction: NDArray[np.float64], min_length_m: float
 ) -> NDArray[np.float64]:
-    """A straight pass along the seam direction through leftover flash points (N, 3): from the
-    first to the last point along that direction, through their centre, at least
-    ``min_length_m`` long."""
+    """A pass along the seam direction over leftover flash points (N, 3, base frame).
+
+    The points are grouped into specks (gaps over 1.5 mm split them); the pass runs through
+    each speck's centre line, speck after speck along the seam, each stretch at least
+    ``min_length_m`` long, so specks on both sides of the seam line are all cut in one pass."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+    from scipy.spatial import cKDTree
+
     d = np.array([direction[0], direction[1], 0.0]) / np.linalg.norm(direction)
-    centre = points_base.mean(axis=0)
-    s = (points_base - centre) @ d
-    lo, hi = float(s.min()), float(s.max())
-    if hi - lo < min_length_m:
-        mid = (lo + hi) / 2
-        lo, hi = mid - min_length_m / 2, mid + min_length_m / 2
-    t = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / 0.001)) + 1))
-    return centre + t[:, None] * d
+    pairs = cKDTree(points_base[:, :2]).query_pairs(0.0015, output_type="ndarray")
+    n = len(points_base)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    stretches = []
+    for k in np.unique(labels):
+        speck = points_base[labels == k]
+        centre = speck.mean(axis=0)
+        s = speck @ d
+        lo, hi = float(s.min()), float(s.max())
+        if hi - lo < min_length_m:
+            mid = (lo + hi) / 2
+            lo, hi = mid - min_length_m / 2, mid + min_length_m / 2
+        stretches.append((lo, hi, centre - (centre @ d) * d))
+    stretches.sort(key=lambda item: item[0])
+    line: list[NDArray[np.float64]] = []
+    reached = -np.inf
+    for lo, hi, offset in stretches:
+        lo = max(lo, reached)  # a speck beside an earlier one: go on from where the pass is
+        if hi <= lo:
+            continue
+        t = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / 0.001)) + 1))
+        line.append(offset + t[:, None] * d)
+        reached = hi
+    return np.concatenate(line)
 
 
 class CycleFaultError(Exception):

@@ -216,3 +216,16 @@ def test_a_path_that_fails_validation_flags_the_corner_and_sends_nothing() -> No
     record = run(station)  # no CycleFaultError: the station is fine, the next corner runs
     assert record.status == "flagged" and "nothing sent" in record.message
     assert "move_path" not in station.calls and "tool_on" not in station.calls
+
+
+def test_residual_pass_visits_specks_on_both_sides_in_order() -> None:
+    from app.cycle import residual_pass
+
+    rng = np.random.default_rng(0)
+    left = np.column_stack([rng.uniform(0.010, 0.013, 50), rng.uniform(0.0015, 0.0025, 50)])
+    right = np.column_stack([rng.uniform(0.030, 0.032, 50), rng.uniform(-0.0025, -0.0015, 50)])
+    pts = np.column_stack([np.vstack([right, left]), np.full(100, 0.08)])
+    path = residual_pass(pts, np.array([1.0, 0.0]), 0.004)
+    assert np.all(np.diff(path[:, 0]) >= -1e-12)  # monotone along the seam
+    near = lambda p, q: np.min(np.linalg.norm(path[:, :2] - [p, q], axis=1))  # noqa: E731
+    assert near(0.0115, 0.002) < 0.001 and near(0.031, -0.002) < 0.001
