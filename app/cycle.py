@@ -418,7 +418,8 @@ class CleaningCycle:
             )
             if name:
                 record.images.append(name)
-        problem = self._implausible(points, task, ctx["direction"])
+        # Leftovers after a pass are cut along the located seam whatever their own shape.
+        problem = "" if ctx["residual"] else self._implausible(points, task, ctx["direction"])
         inspection["path_points"] = len(points)
         inspection["path_length_m"] = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
         if problem:
