@@ -168,8 +168,14 @@ class Station:
     def plan_cleaning(self, centerline_base: Array, task: CornerTask) -> Any:
         from app.planning.config import PlannerConfig
         from app.planning.planner import plan
+        from calibration.se3 import rotvec_to_matrix
 
         c = self.config.cleaning
+        # The wrist's heading now, at the look: "hold" keeps it (no wrist turn between look and
+        # cut); otherwise the cut runs the way round that keeps the heading nearest to it.
+        tcp_x = rotvec_to_matrix(self.robot.state().tcp_pose[3:])[:, 0]
+        if c.heading != "hold" and np.dot(centerline_base[-1] - centerline_base[0], tcp_x) < 0:
+            centerline_base = centerline_base[::-1]
         config = PlannerConfig(
             spacing_m=c.spacing_m,
             lead_in_m=c.lead_in_m,
@@ -181,15 +187,8 @@ class Station:
             accel_mps2=c.accel_m_s2,
             approach_height_m=c.approach_height_m,
             heading=c.heading,
+            hold_axis=(float(tcp_x[0]), float(tcp_x[1]), float(tcp_x[2])),
         )
-        # Cut in the direction that keeps the tool's heading nearest the wrist's current one:
-        # with a "chord" heading the other way round would turn the wrist half a turn, which
-        # validation rightly refuses as a joint jump.
-        from calibration.se3 import rotvec_to_matrix
-
-        tcp_x = rotvec_to_matrix(self.robot.state().tcp_pose[3:])[:, 0]
-        if float(np.dot(centerline_base[-1] - centerline_base[0], tcp_x)) < 0.0:
-            centerline_base = centerline_base[::-1]
         # The top face is flat and level: its normal is the base z axis.
         return plan(centerline_base, (0.0, 0.0, 1.0), config)
 

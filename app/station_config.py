@@ -84,9 +84,10 @@ class CleaningConfig(Config):
     approach_height_m: float = Field(0.03, gt=0)
     lead_angle_deg: float = 0.0
     tilt_angle_deg: float = 0.0
-    # "chord": the tool keeps one heading along the (straight) miter, so a wavy mask edge
-    # cannot spin the wrist; "travel": it turns with the path (a blade facing the cut).
-    heading: Literal["travel", "chord"] = "chord"
+    # "hold": the round cleaning spindle keeps the wrist's heading from the look (no wrist
+    # turn at all); "chord": one heading along the miter; "travel": it turns with the path
+    # (a blade facing the cut).
+    heading: Literal["travel", "chord", "hold"] = "hold"
 
 
 class TaskConfig(Config):

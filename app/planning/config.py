@@ -42,7 +42,10 @@ class PlannerConfig:
     # "travel": the tool's x axis follows the local travel direction (a blade that must face
     # the cut). "chord": it stays along the path's overall direction, first to last point,
     # so a wavy seam under a round spindle does not make the wrist spin back and forth.
+    # "hold": the x axis stays along ``hold_axis`` (made perpendicular to the normal): a round
+    # spindle keeps the wrist where it already is, whichever way the seam runs.
     heading: str = "travel"
+    hold_axis: tuple[float, float, float] | None = None
     extra: dict[str, Any] = field(default_factory=dict)  # carried into the toolpath metadata
 
     def __post_init__(self) -> None:
@@ -67,10 +70,12 @@ class PlannerConfig:
             value = getattr(self, name)
             if not (value >= 0 and value < float("inf")):
                 raise ValueError(f"PlannerConfig.{name}: expected >= 0, got {value}")
-        if self.heading not in ("travel", "chord"):
+        if self.heading not in ("travel", "chord", "hold"):
             raise ValueError(
-                f"PlannerConfig.heading: expected 'travel' or 'chord', got {self.heading!r}"
+                f"PlannerConfig.heading: expected 'travel', 'chord' or 'hold', got {self.heading!r}"
             )
+        if self.heading == "hold" and self.hold_axis is None:
+            raise ValueError("PlannerConfig.hold_axis: required with heading 'hold'")
         if not self.pass_depths_m:
             raise ValueError("PlannerConfig.pass_depths_m: expected at least one depth, got none")
         for angle in ("lead_angle_rad", "tilt_angle_rad"):

@@ -160,7 +160,10 @@ def plan(points_m: ArrayLike, normals: ArrayLike, config: PlannerConfig | None =
     """
     cfg = config or PlannerConfig()
     pos, nrm, stations, speeds, curve = cutting_waypoints(points_m, normals, cfg)
-    if cfg.heading == "chord":
+    if cfg.heading == "hold":
+        assert cfg.hold_axis is not None
+        travel = np.broadcast_to(np.asarray(cfg.hold_axis, dtype=np.float64), pos.shape).copy()
+    elif cfg.heading == "chord":
         chord = pos[-1] - pos[0]
         travel = np.broadcast_to(chord / np.linalg.norm(chord), pos.shape).copy()
     else:

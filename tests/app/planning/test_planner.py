@@ -201,3 +201,17 @@ def test_chord_heading_keeps_one_tool_orientation_along_a_wavy_seam() -> None:
     assert x_axes[0][0] > np.cos(np.deg2rad(1.0))  # along the seam's overall direction
     spread = np.array([rotvec_to_matrix(p[3:])[:, 0] for p in travel.poses])[:, 1]
     assert np.ptp(spread) > 0.1  # the travel heading follows the waves
+
+
+def test_hold_heading_keeps_the_given_axis() -> None:
+    from app.planning.config import PlannerConfig
+    from app.planning.planner import plan
+    from calibration.se3 import rotvec_to_matrix
+
+    s = np.linspace(0.0, 0.1, 60)
+    pts = np.column_stack([0.4 + s, 0.3 * s, np.full_like(s, 0.08)])
+    tp = plan(pts, (0, 0, 1), PlannerConfig(heading="hold", hold_axis=(0.0, 1.0, 0.0)))
+    for pose in tp.poses:
+        np.testing.assert_allclose(rotvec_to_matrix(pose[3:])[:, 0], [0.0, 1.0, 0.0], atol=1e-9)
+    with pytest.raises(ValueError, match="hold_axis"):
+        PlannerConfig(heading="hold")
