@@ -237,9 +237,10 @@ class CleaningCycle:
                 phase = self._step(phase, task, record, context, executed)
                 key = record.transitions[-1].phase
                 record.timings_s[key] = record.timings_s.get(key, 0.0) + self.clock() - t0
-        except SafetyError as exc:
-            # Validation refused a command before anything was sent: this corner needs a
-            # person, the station itself is fine, so the run goes on with the next corner.
+        except (SafetyError, InputError) as exc:
+            # Validation refused a command before anything was sent, or what the cameras gave
+            # makes no valid path: this corner needs a person, the station itself is fine, so
+            # the run goes on with the next corner.
             self._safe_stop()
             phase = Phase.FLAGGED
             record.message = f"not cut: {exc}"

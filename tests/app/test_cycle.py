@@ -229,3 +229,17 @@ def test_residual_pass_visits_specks_on_both_sides_in_order() -> None:
     assert np.all(np.diff(path[:, 0]) >= -1e-12)  # monotone along the seam
     near = lambda p, q: np.min(np.linalg.norm(path[:, :2] - [p, q], axis=1))  # noqa: E731
     assert near(0.0115, 0.002) < 0.001 and near(0.031, -0.002) < 0.001
+
+
+def test_a_path_the_planner_refuses_flags_the_corner() -> None:
+    from app.errors import InputError
+
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)]])
+
+    def refuse(centerline, task):
+        raise InputError("points: expected a path that does not cross itself, got one that does")
+
+    station.plan_cleaning = refuse
+    record = run(station)
+    assert record.status == "flagged" and "cross itself" in record.message
+    assert "tool_on" not in station.calls
