@@ -10,11 +10,11 @@ from __future__ import annotations
 import abc
 import time
 from dataclasses import dataclass, field
-from types import TracebackType
 
 import numpy as np
 from numpy.typing import NDArray
 
+from app.device import Connectable
 from app.errors import DeviceError
 from calibration.camera import CameraModel
 
@@ -61,7 +61,7 @@ def check_frame(image: object, model: CameraModel, source: str) -> NDArray[np.ui
     return image
 
 
-class Camera(abc.ABC):
+class Camera(Connectable):
     """Base class; subclasses implement ``_connect``, ``_grab`` and ``_disconnect``."""
 
     def __init__(self, model: CameraModel, timeout_s: float = 2.0) -> None:
@@ -107,23 +107,11 @@ class Camera(abc.ABC):
             image, frame.timestamp_s, frame.camera_name, frame.world_from_camera, frame.extras
         )
 
-    def __enter__(self) -> Camera:
-        self.connect()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.disconnect()
-
     @abc.abstractmethod
     def _connect(self) -> None: ...
 
     @abc.abstractmethod
     def _grab(self) -> Frame: ...
 
-    def _disconnect(self) -> None:  # noqa: B027 - optional hook
+    def _disconnect(self) -> None:
         pass

@@ -24,12 +24,12 @@ from __future__ import annotations
 import abc
 import enum
 from dataclasses import dataclass
-from types import TracebackType
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from app.device import Connectable
 from app.errors import SafetyError
 from app.planning.toolpath import Toolpath
 from app.robots.config import RobotLimits
@@ -75,7 +75,7 @@ class RobotState:
     time_s: float
 
 
-class Robot(abc.ABC):
+class Robot(Connectable):
     """A UR5e-class arm. Use as a context manager or call connect()/disconnect()."""
 
     name = "robot"
@@ -97,18 +97,6 @@ class Robot(abc.ABC):
     @abc.abstractmethod
     def disconnect(self) -> None:
         """Close the connection; safe to call twice."""
-
-    def __enter__(self) -> Robot:
-        self.connect()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.disconnect()
 
     def _require_connected(self) -> None:
         if not self.is_connected:

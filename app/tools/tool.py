@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import abc
 from dataclasses import dataclass
-from types import TracebackType
 
+from app.device import Connectable
 from app.errors import DeviceError, InputError
 
 
@@ -50,7 +50,7 @@ class ToolStatus:
     fault: str | None = None
 
 
-class Tool(abc.ABC):
+class Tool(Connectable):
     name = "tool"
 
     @property
@@ -86,15 +86,3 @@ class Tool(abc.ABC):
     def _require_connected(self) -> None:
         if not self.is_connected:
             raise ToolNotConnectedError(f"{self.name} is not connected. Run .connect() first.")
-
-    def __enter__(self) -> Tool:
-        self.connect()
-        return self
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.disconnect()
