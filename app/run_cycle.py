@@ -146,6 +146,13 @@ def run_station(
     return report
 
 
+def _publish(report: dict[str, Any], reporter: RunReporter, corners: list[dict[str, Any]]) -> None:
+    """Write the report after every frame, so a crash keeps what was done."""
+    report["corners"] = corners
+    report["summary"] = summarise(corners)
+    reporter.write(report)
+
+
 def _run_in_process(
     config: StationConfig,
     config_path: Path,
@@ -159,9 +166,7 @@ def _run_in_process(
         frame_ids = list(range(config.sim.frames)) if config.sim is not None else [None]
         for frame_id in tqdm(frame_ids, desc="frames", unit="frame", file=sys.stderr):
             records, fault = runner.run(None if frame_id is None else [frame_id], done)
-            report["corners"].extend(records)
-            report["summary"] = summarise(report["corners"])
-            reporter.write(report)  # after every frame: a crash keeps what was done
+            _publish(report, reporter, report["corners"] + records)
             if fault:
                 return fault
     finally:
@@ -202,9 +207,7 @@ def _run_in_workers(
             records, frame_fault = future.result()
             by_frame[futures[future]] = records
             progress.update(1)
-            report["corners"] = [r for f in sorted(by_frame) for r in by_frame[f]]
-            report["summary"] = summarise(report["corners"])
-            reporter.write(report)
+            _publish(report, reporter, [r for f in sorted(by_frame) for r in by_frame[f]])
             if frame_fault and fault is None:
                 fault = frame_fault
                 for other in futures:
