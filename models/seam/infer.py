@@ -36,6 +36,7 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "max_refine": 3,
     "refine": True,
     "refine_passes": 2,
+    "full_line_passes": True,  # later passes' crops span the whole axis line, not mask + margin
     "nms_iou": 0.5,
     # try the box's diagonals / long side too when the rough mask is not a clear strip
     "axis_search": True,
@@ -192,6 +193,7 @@ class SeamSegmenter:
                     device=self.device,
                     passes=n_pass,
                     candidates=candidates,
+                    full_line_passes=bool(inf["full_line_passes"]),
                 )
                 if not mask.any():
                     continue  # the full-resolution look found no seam there

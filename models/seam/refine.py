@@ -261,6 +261,7 @@ def refine_mask(
     device: torch.device | str = "cpu",
     passes: int = 2,
     candidates: list[Axis] | None = None,
+    full_line_passes: bool = True,
 ) -> tuple[np.ndarray, float]:
     """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
 
@@ -269,7 +270,9 @@ def refine_mask(
     ``candidates`` (other axes the seam may follow, e.g. ``box_axes``) the first pass tries each
     and keeps the one whose crop holds the most seam probability: a crop across the seam shows
     a short stub, one along it the whole strip. Later passes re-estimate the axis from the
-    previous mask, far more accurate than the detector's, so the seam lies centred and level.
+    previous mask, far more accurate than the detector's, so the seam lies centred and level;
+    with ``full_line_passes`` their crops span that axis across the whole image too, so a seam
+    the first (tilted) crop cut short is found whole.
     """
     h, w = image.shape[:2]
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
@@ -287,7 +290,8 @@ def refine_mask(
         axis = axis_from_mask(mask)
         if axis is None:
             break
-        prob_img = _run_frame(net, image, frame_for_axis(axis, w, h, cfg), device)
+        frame = frame_for_axis(axis, w, h, cfg, full_line=full_line_passes)
+        prob_img = _run_frame(net, image, frame, device)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0
@@ -298,23 +302,64 @@ def refine_mask(
 # ----------------------------------------------------------------------------- training data
 
 
+def line_axes(image: np.ndarray, *, min_length: float = 60.0, max_lines: int = 24) -> list[Axis]:
+    """Long straight edges in an image (Canny + probabilistic Hough), longest first.
+
+    Why: the detector's false seams lie along lines — the cleaned weld line and knife traces,
+    grooves, wall edges, shadows. The refiner decides whether a crop along such a line holds a
+    seam, so it is trained on crops along an image's own lines as well as along its seams.
+    """
+    grey = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY) if image.ndim == 3 else image
+    grey = cv2.GaussianBlur(grey, (5, 5), 1.2)
+    med = float(np.median(grey))
+    edges = cv2.Canny(grey, max(5.0, 0.33 * med), max(15.0, 0.66 * med + 10))
+    segs = cv2.HoughLinesP(
+        edges, 1, math.pi / 360, threshold=40, minLineLength=min_length, maxLineGap=6
+    )
+    if segs is None:
+        return []
+    segs = np.asarray(segs, dtype=np.float64).reshape(-1, 4)
+    lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    out: list[Axis] = []
+    for k in np.argsort(-lengths)[:max_lines]:
+        x1, y1, x2, y2 = segs[k]
+        half = lengths[k] / 2
+        out.append(
+            Axis(
+                (x1 + x2) / 2,
+                (y1 + y2) / 2,
+                (x2 - x1) / lengths[k],
+                (y2 - y1) / lengths[k],
+                -half,
+                half,
+            )
+        )
+    return out
+
+
 def training_crop(
     image: np.ndarray,
     masks: np.ndarray,
     rng: np.random.Generator,
     cfg: RefinerConfig,
+    lines: list[Axis] | None = None,
+    line_p: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One (crop uint8[H, L, 3], target float32[H, L]) pair around a jittered seam axis.
 
     The jitter (angle, offset, scale) covers what the detector's rough mask gets wrong; the
-    window slides along the seam past its ends so the refiner learns where a seam stops. With no
-    seam (negatives, 10 % of samples anyway) the crop lies at a random place and angle.
+    window slides along the seam past its ends so the refiner learns where a seam stops. With
+    probability ``line_p`` the crop follows one of the image's ``lines`` instead (hard
+    negatives, or the seam itself when the line is the seam's edge). With no seam (negatives,
+    10 % of samples anyway) the crop lies at a random place and angle.
     """
     h, w = image.shape[:2]
     union = masks.max(0) if len(masks) else np.zeros((h, w), np.uint8)
     scale = float(np.exp(rng.uniform(math.log(0.75), math.log(1.35))))
     axis = None
-    if len(masks) and rng.random() > 0.1:
+    if lines and rng.random() < line_p:
+        axis = lines[int(rng.integers(len(lines)))]
+    elif len(masks) and rng.random() > 0.1:
         axis = axis_from_mask(masks[int(rng.integers(len(masks)))])
     if axis is None:
         a = rng.uniform(0, math.pi)

@@ -51,7 +51,16 @@ from models.seam.checkpoint import (
 )
 from models.seam.data import SeamDataset, load_dataset
 from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter, detector_input, resolve_device
-from models.seam.refine import RefinerConfig, RefinerNet, refiner_loss, training_crop
+from models.seam.refine import (
+    Axis,
+    RefinerConfig,
+    RefinerNet,
+    axis_from_mask,
+    box_axes,
+    line_axes,
+    refiner_loss,
+    training_crop,
+)
 
 
 class NonFiniteLossError(RuntimeError):
@@ -73,6 +82,13 @@ class TrainConfig(Config):
     refiner_lr: float = 3e-3  # AdamW
     refiner_batch: int = 8
     crops_per_image: int = 3
+    # share of refiner crops along the image's own straight edges (hard negatives: weld lines,
+    # knife traces, grooves, wall edges) rather than along its seams
+    refiner_line_p: float = Field(0.3, ge=0.0, le=1.0)
+    # every this many minutes of detector training (and at the start when fine-tuning), run the
+    # detector over the training images and add its detections' axes to those lines: the
+    # refiner learns to reject exactly the false seams the detector proposes; 0 = never
+    mine_minutes: float = Field(15.0, ge=0.0)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
     freeze_backbone: bool = False
     checkpoint_minutes: float = 3.0
@@ -93,6 +109,8 @@ class ImageCache:
     def __init__(self, dataset: SeamDataset) -> None:
         self.images: list[np.ndarray] = []
         self.masks: list[np.ndarray] = []
+        self.lines: list[list[Axis]] = []  # the image's straight edges (hard negatives)
+        self.mined: list[list[Axis]] = []  # axes of the detector's own detections
         for s in dataset.samples:
             img = read_image(s.path)
             if img.shape[:2] != (s.height, s.width):
@@ -101,6 +119,11 @@ class ImageCache:
                 )
             self.images.append(img)
             self.masks.append(s.masks())
+            self.lines.append(line_axes(img))
+            self.mined.append([])
+
+    def axes(self, i: int) -> list[Axis]:
+        return self.lines[i] + self.mined[i]
 
     def __len__(self) -> int:
         return len(self.images)
@@ -149,13 +172,14 @@ def refiner_batch(
     rng: np.random.Generator,
     aug: AugmentConfig,
     cfg: RefinerConfig,
+    line_p: float = 0.0,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     crops, targets = [], []
     while len(crops) < n:
         i = int(rng.integers(len(cache)))
         img = jpeg(cache.images[i], rng, aug)
         for _ in range(per_image):
-            c, t = training_crop(img, cache.masks[i], rng, cfg)
+            c, t = training_crop(img, cache.masks[i], rng, cfg, cache.axes(i), line_p)
             crops.append(photometric(c, rng, aug, with_jpeg=False))
             targets.append(t)
     x = torch.from_numpy(np.stack(crops[:n])).permute(0, 3, 1, 2).float()
@@ -414,7 +438,16 @@ class Trainer:
                 bar_format="{l_bar}{bar}| {n:.0f}/{total:.0f} s [{elapsed}<{remaining}{postfix}]",
             )
         max_side = int(self.model_cfg["inference"]["detector_max_side"])
+        # mining needs a detector that finds something: at once when fine-tuning or resuming,
+        # otherwise after the first ``mine_minutes`` of detector training
+        period = cfg.mine_minutes * 60
+        trained = self.init is not None or self.state["step"]["detector"] > 0
+        next_mine = self.state["elapsed"]["detector"] if trained else period
         while True:
+            mine = period > 0 and cfg.refiner_line_p > 0
+            if mine and self.state["elapsed"]["detector"] >= next_mine:
+                self._mine_detections()
+                next_mine = self.state["elapsed"]["detector"] + period
             stage = self._pick_stage()
             if self._stop_flag(stage is None):
                 break
@@ -490,6 +523,25 @@ class Trainer:
         self.scaler.update()
         return {k: float(v.detach()) for k, v in loss_dict.items()}
 
+    @torch.no_grad()
+    def _mine_detections(self) -> None:
+        """Axes of the detector's detections on every training image (true and false alike;
+        the crop's target comes from the true masks), plus their boxes' diagonals, which
+        inference tries too. Not counted in either stage's time budget."""
+        seg = SeamSegmenter(
+            self.detector, None, self.refiner_cfg, self.model_cfg["inference"], self.device
+        )
+        found = 0
+        for i, img in enumerate(self.cache.images):
+            axes: list[Axis] = []
+            for mask, _score, box in seg.rough(img):
+                a = axis_from_mask(mask)
+                axes.extend(([a] if a is not None else []) + box_axes(box))
+            self.cache.mined[i] = axes
+            found += len(axes)
+        if self.progress and self.rank == 0:
+            print(f"[train] mined {found} detection axes on {len(self.cache)} images", flush=True)
+
     def _refiner_step(self) -> dict[str, float]:
         self.refiner.train()
         x, y = refiner_batch(
@@ -499,6 +551,7 @@ class Trainer:
             self.rng,
             self.aug,
             self.refiner_cfg,
+            self.cfg.refiner_line_p,
         )
         x, y = x.to(self.device), y.to(self.device)
         with torch.autocast(self.device.type, enabled=self.amp):
