@@ -93,8 +93,14 @@ class PathOptions:
     min_length_px: float = 20.0  # shorter than this is not a seam to clean
     min_elongation: float = 2.5  # length / mean width: a seam is a strip
     outline_sigma_px: float = 0.7  # smoothing before marching squares
-    offset_sigma_px: float = 2.0  # smoothing of the centre offset along the path
+    offset_sigma_px: float = 3.0  # smoothing of the centre offset along the path
     iterations: int = 2  # rounds of cross-strip re-pairing (a third changes < 0.01 px)
+    # one-sided bumps (blobs stuck to the strip, see _bump_robust_mid): width excess above
+    # the robust width trend at these smoothing scales, counted beyond ``bump_tol_px``
+    bump_sigmas_px: tuple[float, ...] = (5.0, 15.0)
+    bump_tol_px: float = 0.7
+    bump_one_sided: float = 0.3  # long-scale runs: calmer side's excess under this share
+    bump_margin_px: float = 2.0  # a side may stand out this much more than the other
     join_gap_px: float = 40.0  # longest break bridged to a short blob (direction unknown)
     # longest break bridged between elongated pieces that line up: flash can be missing over
     # a long stretch (a partly cleaned seam), and the path should still follow the whole seam
@@ -287,7 +293,7 @@ def _refine(
 
     Returns the new centerline (stations lo..hi of ``spine`` moved along their normals), the
     per-station widths, each outline point's station along ``spine``, and lo.
-    ``robust``: guard against bulges on one side (see _robust_mid). On by default in every
+    ``robust``: guard against bumps on one side (see _bump_robust_mid). On by default in every
     round: a spine pulled towards a bulge in an early round is not fully pulled back later.
     ``station``: rough stations of the outline points along ``spine`` (else a k-d tree).
     """
@@ -330,20 +336,15 @@ def _refine(
         raise NothingFoundError("mask: the seam blob has no two parallel sides (not a strip)")
     d1, d2 = offsets[0][lo : hi + 1], offsets[1][lo : hi + 1]
     width = np.abs(d1 - d2)
-    # Judge bulges against a reference that cannot follow them: the spine smoothed over a
-    # few strip widths. (The spine itself may have been pulled towards a bulge, and then the
-    # bulge looks like the strip widening on both sides.)
+    # Judge bumps in a frame that cannot follow them: offsets from the spine smoothed over a
+    # few strip widths (the spine itself may have been pulled towards a bump).
     w_med = _median(width)
-    tol = max(0.8, 0.1 * w_med)
     mid = (d1 + d2) / 2
-    if robust and np.any(
-        width - gaussian_filter1d(width, max(6.0, 1.5 * w_med) / h, mode="nearest") > tol
-    ):
+    if robust:
         seg = spine[lo : hi + 1]
-        sigma_ref = max(20.0, 3.0 * w_med) / h
-        ref = _smooth_xy(seg, sigma_ref)
+        ref = _smooth_xy(seg, max(20.0, 3.0 * w_med) / h)
         delta = np.einsum("ij,ij->i", seg - ref, normal[lo : hi + 1])
-        mid = _robust_mid(d1 + delta, d2 + delta, width, opts) - delta
+        mid = _bump_robust_mid(d1 + delta, d2 + delta, opts) - delta
     mid = gaussian_filter1d(mid, opts.offset_sigma_px / h, mode="nearest")
     new = spine[lo : hi + 1] + normal[lo : hi + 1] * mid[:, None]
     return new, width, s, lo
@@ -367,55 +368,96 @@ def _weight_norm(weight: Array, sigma: float) -> Array:
     return out
 
 
-def _robust_mid(d1: Array, d2: Array, width: Array, opts: PathOptions) -> Array:
-    """Mean of the two sides' offsets, robust to a bulge on one side (squeeze-out, a blob
-    stuck to the strip).
+def _width_excess(width: Array, sigma: float, tol: float) -> Array:
+    """How far the width stands out above its robust trend at each station.
 
-    A bulge shows as width standing out above the strip's smooth width trend. Which side
-    bulges: relative to its own trend (bridged across the bulge), the bulging side moves
-    out and the other does not (or moves in, when the centerline has been pulled towards
-    the bulge), whereas a strip that merely widens moves both sides out alike. On a bulge
-    the centre is taken from the calm side, half the bridged width in.
+    The trend is a Gaussian smoothing that leaves out, round by round, the stations standing
+    out by more than ``tol`` (bumps only ever add width, so they must not lift the trend).
     """
-    mid = (d1 + d2) / 2
     n = len(width)
-    if n < 8:
-        return mid
-    sign = 1.0 if _median(d1 - d2) >= 0 else -1.0
-    a1, a2 = sign * d1, -sign * d2  # outward distances of the two sides
-    w_med = _median(width)
-    sigma = max(6.0, 1.5 * w_med) / opts.spacing_px
-    tol = max(0.8, 0.1 * w_med)
     keep = np.ones(n)
-    for _ in range(4):
-        new_keep = (width - _smooth_where(width, keep, sigma) < tol).astype(np.float64)
+    trend = gaussian_filter1d(width, sigma)
+    for _ in range(5):
+        new_keep = (width - trend < tol).astype(np.float64)
         if np.array_equal(new_keep, keep):
             break  # settled: further rounds would repeat this one
         keep = new_keep
-    bulge = np.convolve(1.0 - keep, np.ones(5), mode="same") > 0
-    if not np.any(bulge) or np.all(bulge):
+        trend = _smooth_where(width, keep, sigma)
+    out: Array = width - trend
+    return out
+
+
+def _one_sided_runs(
+    a1: Array, a2: Array, flag: NDArray[np.bool_], opts: PathOptions
+) -> NDArray[np.bool_]:
+    """Of the runs of ``flag``ged stations, those where one side alone stands out.
+
+    ``a1``, ``a2``: the sides' outward offsets. Each side is compared with the straight
+    bridge over the run from the unflagged stations; a run is one-sided when the calmer
+    side's mean excess is under ``bump_one_sided`` of the other's.
+    """
+    n = len(flag)
+    out = np.zeros(n, bool)
+    if not flag.any() or flag.all():
+        return out
+    idx = np.arange(n)
+    ci = np.flatnonzero(~flag)
+    ex1 = a1 - np.interp(idx, ci, a1[ci])
+    ex2 = a2 - np.interp(idx, ci, a2[ci])
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flag.astype(np.int8), [0]])))
+    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
+        m1, m2 = float(ex1[i0:i1].mean()), float(ex2[i0:i1].mean())
+        big, small = max(m1, m2), min(m1, m2)
+        if big > opts.bump_tol_px and small < opts.bump_one_sided * big:
+            out[i0:i1] = True
+    return out
+
+
+def _bump_robust_mid(e1: Array, e2: Array, opts: PathOptions) -> Array:
+    """Mid-points of the two sides' offsets (``e1``, ``e2`` per station), robust to bumps
+    on one side (blobs of melt stuck to the strip, squeeze-out on one side).
+
+    A bump of height b on one side widens the strip by b and moves the mid-point by b / 2;
+    the strip widening alike on both sides (the squeeze-out fin at a corner, the melt's own
+    width changes) moves it by nothing. So:
+
+    1. Stations where the width stands out above its robust trend are candidates: at a short
+       scale (``bump_sigmas_px[0]``: blobs a few pixels across) any excess, at the longer
+       scales only runs where one side alone stands out (a long one-sided bulge; a long
+       symmetric widening must not be touched).
+    2. Over each candidate stretch each side gets a straight bridge from the calm stations
+       on either side (a side's trend). A side may stand out beyond its bridge by at most
+       what the other side does, plus ``bump_margin_px``: where both sides stand out alike
+       nothing changes, a one-sided bump is cut back to the bridge.
+    """
+    n = len(e1)
+    mid = (e1 + e2) / 2
+    if n < 8:
         return mid
-    calm = (~bulge).astype(np.float64)
-    den = _weight_norm(calm, sigma)
-    w_bridge = _smooth_where(width, calm, sigma, den)
-    ex1 = a1 - _smooth_where(a1, calm, sigma, den)
-    ex2 = a2 - _smooth_where(a2, calm, sigma, den)
-    # per bulge (a run of stations [i0, i1)): mean excess width and mean asymmetry, all runs
-    # at once (sums over the runs by reduceat; the padding keeps the last i1 = n in range)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], bulge.astype(np.int8), [0]])))
-    lengths = edges[1::2] - edges[::2]
-    pad = np.zeros(1)
-    excess = np.add.reduceat(np.concatenate([width - w_bridge, pad]), edges)[::2] / lengths
-    asym = np.add.reduceat(np.concatenate([ex1 - ex2, pad]), edges)[::2] / lengths
-    # both sides out alike (or no excess): the strip widens, the mean is right; else the
-    # centre comes from the calm side (asym > 0: side 1 bulges, centre from side 2)
-    side = np.where((excess <= 0) | (np.abs(asym) < 0.5 * excess), 0, np.sign(asym))
-    per = np.repeat(side, lengths)
-    half = sign * w_bridge[bulge] / 2
-    out = mid.copy()
-    out[bulge] = np.where(
-        per > 0, d2[bulge] + half, np.where(per < 0, d1[bulge] - half, mid[bulge])
-    )
+    h = opts.spacing_px
+    sign = 1.0 if _median(e1 - e2) >= 0 else -1.0
+    a1, a2 = sign * e1, -sign * e2  # outward offsets of the two sides
+    width = a1 + a2
+    tol = opts.bump_tol_px
+    excess = np.full(n, -np.inf)
+    for k, sig in enumerate(opts.bump_sigmas_px):
+        ex = _width_excess(width, sig / h, tol)
+        if k > 0:
+            ex = np.where(_one_sided_runs(a1, a2, ex > tol, opts), ex, -np.inf)
+        excess = np.maximum(excess, ex)
+    calm = excess < tol
+    ci = np.flatnonzero(calm)
+    if ci.size < 2 or ci.size == n:
+        return mid
+    idx = np.arange(n)
+    # each side's trend: its calm stations (lightly smoothed: pixel steps) bridged straight
+    t1 = np.interp(idx, ci, gaussian_filter1d(a1[ci], 1.5))
+    t2 = np.interp(idx, ci, gaussian_filter1d(a2[ci], 1.5))
+    b1, b2 = a1 - t1, a2 - t2
+    c1 = np.minimum(b1, np.maximum(b2, 0.0) + opts.bump_margin_px)
+    c2 = np.minimum(b2, np.maximum(b1, 0.0) + opts.bump_margin_px)
+    fixed = sign * ((t1 + c1) - (t2 + c2)) / 2
+    out: Array = np.where(calm, mid, fixed)
     return out
 
 

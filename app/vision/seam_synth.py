@@ -141,11 +141,18 @@ def random_seam(
     breaks: bool | None = None,
     blobs: int | None = None,
     cut_by_border: bool | None = None,
+    stuck_blobs: int | None = None,
+    fin: bool | None = None,
     supersample: int = 6,
 ) -> SynthSeam:
     """A random seam mask: curved, wavy, any angle, width 7-20 px, with optional extras.
 
     Extras left ``None`` are drawn at random (each in about a quarter of the masks).
+    ``stuck_blobs``: lumps of melt stuck to one side of the strip (their centre within the
+    strip's edge zone, 2-8 px radius). ``fin``: at one end the strip widens on both sides
+    and runs on past the truth's end (squeeze-out past a frame's outer corner: the truth
+    stops at the corner, the mask does not). Their random draws come after all the others,
+    so the other extras and the geometry of a seed are those it had without them.
     """
     w_img, h_img = size
     squeeze_out = bool(rng.random() < 0.25) if squeeze_out is None else squeeze_out
@@ -158,7 +165,8 @@ def random_seam(
     bow = float(rng.uniform(-0.12, 0.12) * length)
     amp = float(rng.uniform(0.0, 2.0))
     wavelength = float(rng.uniform(60, 200))
-    x, y = _curve(length, bow, amp, wavelength, float(rng.uniform(0, 2 * np.pi)))
+    phase = float(rng.uniform(0, 2 * np.pi))
+    x, y = _curve(length, bow, amp, wavelength, phase)
     u = np.array([np.cos(angle), np.sin(angle)])
     n = np.array([-u[1], u[0]])
     local = x[:, None] * u + y[:, None] * n
@@ -170,9 +178,9 @@ def random_seam(
 
     w0 = float(rng.uniform(7.5, 18.0))
     w_var = float(rng.uniform(0.0, min(2.5, (20 - w0), (w0 - 7))))
-    width = w0 + w_var * np.sin(2 * np.pi * x / float(rng.uniform(80, 300)) + rng.uniform(0, 6))
+    w_len, w_phase = float(rng.uniform(80, 300)), float(rng.uniform(0, 6))
+    width = w0 + w_var * np.sin(2 * np.pi * x / w_len + w_phase)
     width = np.clip(width, 7.0, 20.0)
-    width_shape = _taper(x, length, width)
 
     extra: list[Array] = []
     if squeeze_out:
@@ -202,10 +210,48 @@ def random_seam(
         a, b = float(rng.uniform(3, 9)), float(rng.uniform(3, 9))
         extra.append(_ellipse(c, (a, b), float(rng.uniform(0, np.pi))))
 
-    mask = render_strip(
-        size, points, width_shape, supersample=supersample, extra_polygons=extra, gaps=gaps
+    stuck_blobs = (
+        int(rng.integers(1, 4))
+        if stuck_blobs is None and rng.random() < 0.3
+        else (stuck_blobs or 0)
     )
-    truth, truth_w = _clip_to_image(points, width_shape, size)
+    fin = bool(rng.random() < 0.25) if fin is None else fin
+    tangent, normal = _normals(points)
+    for _ in range(stuck_blobs):
+        i = int(rng.integers(len(x) // 10, len(x) - len(x) // 10))
+        side = 1.0 if rng.random() < 0.5 else -1.0
+        c = points[i] + side * normal[i] * (width[i] / 2) * float(rng.uniform(0.3, 1.1))
+        r = float(rng.uniform(2.0, 8.0))
+        extra.append(_ellipse(c, (r, r * float(rng.uniform(0.7, 1.0))), float(rng.uniform(0, 3))))
+    truth_pts, truth_width = points, _taper(x, length, width)
+    render_pts, render_x, render_w = points, x, width
+    if fin:
+        # the strip runs on past the start by ``fin_len`` (the same curve, continued) and
+        # widens on both sides about the truth's start
+        fin_len = float(rng.uniform(4.0, 18.0))
+        bulge = float(rng.uniform(0.2, 0.8))
+        sig = float(rng.uniform(6.0, 20.0))
+        x_ext = np.arange(-fin_len, 0.0, 0.25)
+        y_ext = bow * 4.0 * x_ext * (length - x_ext) / length**2 + amp * np.sin(
+            2 * np.pi * x_ext / wavelength + phase
+        )
+        shift = points[0] - (x[0] * u + y[0] * n)
+        ext = x_ext[:, None] * u + y_ext[:, None] * n + shift
+        render_pts = np.concatenate([ext, points])
+        render_x = np.concatenate([x_ext, x])
+        w_ext = np.clip(w0 + w_var * np.sin(2 * np.pi * x_ext / w_len + w_phase), 7.0, 20.0)
+        render_w = np.concatenate([w_ext, width]) * (
+            1.0 + bulge * np.exp(-0.5 * (render_x / sig) ** 2)
+        )
+        truth_width = render_w[len(x_ext) :]
+    width_shape = _taper(render_x - render_x[0], render_x[-1] - render_x[0], render_w)
+    gaps = [(i0 + len(render_x) - len(x), i1 + len(render_x) - len(x)) for i0, i1 in gaps]
+    mask = render_strip(
+        size, render_pts, width_shape, supersample=supersample, extra_polygons=extra, gaps=gaps
+    )
+    if not fin:
+        truth_width = width_shape
+    truth, truth_w = _clip_to_image(truth_pts, truth_width, size)
     params: dict[str, float | bool] = {
         "length": length,
         "angle": angle,
@@ -216,6 +262,8 @@ def random_seam(
         "breaks": breaks,
         "blobs": float(blobs),
         "cut_by_border": cut_by_border,
+        "stuck_blobs": float(stuck_blobs),
+        "fin": fin,
     }
     return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params=params)
 

@@ -66,9 +66,15 @@ def test_straight_seam_golden() -> None:
     assert steps.mean() == pytest.approx(1.0, abs=0.01)
     assert seam.pieces == 1 and not seam.touches_border and seam.blobs_ignored == []
     # pinned values: a change here is a change of the method, say why when you update them
-    assert len(seam.centerline_px) == 406
-    assert seam.length_px == pytest.approx(404.835, abs=2e-3)
-    golden = [[100.5036, 200.8319], [199.2176, 215.824], [297.9021, 230.9704], [396.5534, 246.3311]]
+    # (bump-robust centre and 3 px offset smoothing: the ends moved by < 0.4 px)
+    assert len(seam.centerline_px) == 405
+    assert seam.length_px == pytest.approx(404.469, abs=2e-3)
+    golden = [
+        [100.5077, 200.6418],
+        [199.4381, 215.9096],
+        [298.3948, 231.0574],
+        [397.3182, 246.3496],
+    ]
     np.testing.assert_allclose(seam.centerline_px[[0, 100, 200, 300]], golden, atol=2e-3)
 
 
@@ -87,6 +93,40 @@ def test_squeeze_out_bulge_does_not_pull_the_path() -> None:
     s = random_seam(
         np.random.default_rng(7), squeeze_out=True, breaks=False, blobs=0, cut_by_border=False
     )
+    err = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
+    assert err["max"] < 2.0 and err["mean"] < 0.3, err
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_blobs_stuck_to_the_strip_do_not_pull_the_path(seed: int) -> None:
+    """Lumps of melt fused to one side: the path stays on the strip's own middle."""
+    s = random_seam(
+        np.random.default_rng(40 + seed),
+        squeeze_out=False,
+        breaks=False,
+        blobs=0,
+        cut_by_border=False,
+        stuck_blobs=3,
+        fin=False,
+    )
+    err = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
+    assert err["max"] < 2.0 and err["mean"] < 0.3, err
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fin_past_the_corner_widening_both_sides(seed: int) -> None:
+    """Squeeze-out at the outer corner: the strip widens on both sides there and runs on
+    past the truth's end; the path still runs through the middle and covers the truth."""
+    s = random_seam(
+        np.random.default_rng(60 + seed),
+        squeeze_out=False,
+        breaks=False,
+        blobs=0,
+        cut_by_border=False,
+        stuck_blobs=0,
+        fin=True,
+    )
+    assert s.params["fin"]
     err = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
     assert err["max"] < 2.0 and err["mean"] < 0.3, err
 
