@@ -8,6 +8,10 @@ Masks:
   squeeze-out, breaks, loose blobs, cut by the border), 640x480, exact analytic centerlines.
 - ``wrist``: masks of the team's wrist-camera renderer (datasets.synthetic.wrist_set), with
   its true centerlines, when that package is present (rendering takes ~1.5 s an image).
+  Partly cleaned seams (the record's ``partly_cleaned``) are left out of the scores: their
+  truth is the whole original seam while the mask holds only what is left of it, so no
+  centerline of the mask can reach the truth's missing stretches. They are counted
+  (``partly_cleaned_left_out``) and drawn on top of the ``n_wrist`` scored masks.
 
 Errors are distances from the truth's points over the middle 90 % of its arc length to the
 path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
@@ -124,13 +128,15 @@ def synthetic_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarr
     return out
 
 
-def wrist_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Masks and true centerlines of the team's wrist renderer; [] when it is absent."""
+def wrist_cases(n: int, seed: int = SEED) -> tuple[list[tuple[np.ndarray, np.ndarray]], int]:
+    """``n`` masks and true centerlines of the team's wrist renderer ([] when it is absent),
+    and how many partly cleaned seams were drawn and left out on the way."""
     try:
         from datasets.synthetic.wrist_set import wrist_sample
     except ImportError:
-        return []
+        return [], 0
     out: list[tuple[np.ndarray, np.ndarray]] = []
+    partly_cleaned = 0
     k = 0
     while len(out) < n and k < 3 * n:
         _, _, rec = wrist_sample(seed, k, negative=False)
@@ -138,8 +144,11 @@ def wrist_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]
         truth = np.asarray(rec["centerline_px"], dtype=np.float64)
         if rec["negative"] or len(truth) < 10:
             continue
+        if rec.get("partly_cleaned", False):
+            partly_cleaned += 1  # truth is the whole seam, the mask only what is left
+            continue
         out.append((rec["mask"].astype(np.uint8) * 255, truth))
-    return out
+    return out, partly_cleaned
 
 
 def main(
@@ -156,9 +165,10 @@ def main(
     result["synthetic"]["render_s"] = round(time.perf_counter() - t0, 1)
     if n_wrist > 0:
         t0 = time.perf_counter()
-        cases = wrist_cases(n_wrist)
+        cases, partly_cleaned = wrist_cases(n_wrist)
         if cases:
             result["wrist"] = _score(cases, literal_every)
+            result["wrist"]["partly_cleaned_left_out"] = partly_cleaned
             result["wrist"]["render_s"] = round(time.perf_counter() - t0, 1)
         else:
             result["wrist"] = "datasets.synthetic.wrist_set not available"
