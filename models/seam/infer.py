@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from app.errors import InputError
 from models.seam.build import build_segmenter
 from models.seam.checkpoint import load_checkpoint, load_state_checked
 from models.seam.refine import RefinerConfig, RefinerNet, box_axes, elongation, refine_mask
@@ -36,7 +38,10 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "max_refine": 3,
     "refine": True,
     "refine_passes": 2,
-    "full_line_passes": True,  # later passes' crops span the whole axis line, not mask + margin
+    "full_line_passes": True,
+    # "auto": the refiner through ONNX Runtime on the CPU when it is installed (faster), else
+    # torch; "torch" or "onnx" to force one
+    "runtime": "auto",  # later passes' crops span the whole axis line, not mask + margin
     "nms_iou": 0.5,
     # try the box's diagonals / long side too when the rough mask is not a clear strip
     "axis_search": True,
@@ -113,6 +118,28 @@ class SeamSegmenter:
         self.refiner = refiner.to(self.device).eval() if refiner is not None else None
         self.refiner_cfg = refiner_cfg
         self.inference = {**INFERENCE_DEFAULTS, **(inference or {})}
+        self._runner: Callable[[torch.Tensor], torch.Tensor] | None = None
+
+    def refiner_runner(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """What runs the refiner: its ONNX Runtime export (built on first use) or the module."""
+        assert self.refiner is not None
+        runtime = str(self.inference.get("runtime", "auto"))
+        if runtime not in ("auto", "torch", "onnx"):
+            raise InputError(f"inference.runtime: expected auto, torch or onnx, got {runtime!r}")
+        if runtime == "torch" or self.device.type != "cpu":
+            return self.refiner
+        if self._runner is None:
+            try:
+                from models.seam.onnx_refiner import OnnxRefiner
+
+                self._runner = OnnxRefiner(self.refiner)
+            except ImportError:
+                if runtime == "onnx":
+                    raise InputError(
+                        "inference.runtime: onnx requested but onnxruntime is not installed"
+                    ) from None
+                self._runner = self.refiner
+        return self._runner
 
     @property
     def score_threshold(self) -> float:
@@ -186,7 +213,7 @@ class SeamSegmenter:
                 if inf["axis_search"] and elongation(mask) < float(inf["search_below_elongation"]):
                     candidates = box_axes(box)
                 mask, mean_prob = refine_mask(
-                    self.refiner,
+                    self.refiner_runner(),
                     image_bgr,
                     mask,
                     self.refiner_cfg,

@@ -17,6 +17,7 @@ axis and ``n = (-d_y, d_x)``.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -242,7 +243,10 @@ def box_axes(box: tuple[float, float, float, float]) -> list[Axis]:
 
 
 def _run_frame(
-    net: RefinerNet, image: np.ndarray, frame: CropFrame, device: torch.device | str
+    net: Callable[[torch.Tensor], torch.Tensor],
+    image: np.ndarray,
+    frame: CropFrame,
+    device: torch.device | str,
 ) -> np.ndarray:
     h, w = image.shape[:2]
     crop = sample_crop(image, frame)
@@ -253,7 +257,7 @@ def _run_frame(
 
 @torch.no_grad()
 def refine_mask(
-    net: RefinerNet,
+    net: Callable[[torch.Tensor], torch.Tensor],
     image: np.ndarray,
     rough: np.ndarray,
     cfg: RefinerConfig,

@@ -1,0 +1,73 @@
+"""The refiner through ONNX Runtime gives the torch module's output (parity), and the segmenter
+picks its runtime as configured."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from app.errors import InputError
+from models.seam.build import build_segmenter
+from models.seam.infer import SeamSegmenter
+from models.seam.refine import RefinerConfig, RefinerNet
+
+pytest.importorskip("onnxruntime")
+
+
+def _refiner() -> RefinerNet:
+    torch.manual_seed(0)
+    net = RefinerNet(8)
+    # non-trivial batch-norm statistics, so the export must carry them
+    with torch.no_grad():
+        for m in net.modules():
+            if isinstance(m, torch.nn.BatchNorm2d):
+                m.running_mean.uniform_(-0.5, 0.5)
+                m.running_var.uniform_(0.5, 2.0)
+    return net.eval()
+
+
+@pytest.mark.parametrize("shape", [(96, 128), (64, 384), (96, 48)])
+def test_onnx_refiner_matches_torch(shape: tuple[int, int]) -> None:
+    from models.seam.onnx_refiner import OnnxRefiner
+
+    net = _refiner()
+    runner = OnnxRefiner(net, threads=1)
+    x = torch.rand(2, 3, *shape) * 255
+    with torch.no_grad():
+        want = net(x)
+    got = runner(x)
+    assert got.shape == want.shape
+    assert torch.allclose(got, want, atol=1e-3, rtol=1e-4), float((got - want).abs().max())
+
+
+def _segmenter(runtime: str) -> SeamSegmenter:
+    det = build_segmenter(architecture="mobilenet_v3_fpn_cpu")
+    return SeamSegmenter(det, _refiner(), RefinerConfig(base_channels=8), {"runtime": runtime})
+
+
+def test_runtime_choice() -> None:
+    from models.seam.onnx_refiner import OnnxRefiner
+
+    assert isinstance(_segmenter("auto").refiner_runner(), OnnxRefiner)
+    assert isinstance(_segmenter("onnx").refiner_runner(), OnnxRefiner)
+    seg = _segmenter("torch")
+    assert seg.refiner_runner() is seg.refiner
+    with pytest.raises(InputError, match=r"inference\.runtime"):
+        _segmenter("tensorrt").refiner_runner()
+
+
+def test_refined_masks_agree_between_runtimes() -> None:
+    from models.seam.refine import refine_mask
+
+    rng = np.random.default_rng(0)
+    image = rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)
+    image[110:122, 20:300] = 250  # a bright strip for the refiner to look along
+    rough = np.zeros((240, 320), bool)
+    rough[112:120, 40:280] = True
+    seg = _segmenter("onnx")
+    cfg = seg.refiner_cfg
+    a, pa = refine_mask(seg.refiner_runner(), image, rough, cfg)
+    b, pb = refine_mask(seg.refiner, image, rough, cfg)
+    assert abs(pa - pb) < 1e-3
+    assert np.mean(a != b) < 1e-3
