@@ -20,7 +20,9 @@ Method (Module 3 of the window-cleaning method, made exact and fast):
 6. Ends: the centerline is extended along its end tangent to where it meets the outline, so
    it runs tip to tip (for a strip the image cuts: to the image edge).
 7. Where the strip is broken into collinear pieces the pieces are joined, end to end, when the
-   gap is short and the pieces line up.
+   gap is short and the pieces line up; the joined line is refined against all the pieces'
+   outlines at once (each piece's sides count right up to the gap) and each gap is closed by
+   a cubic Hermite curve that continues the pieces' directions.
 """
 
 from __future__ import annotations
@@ -30,7 +32,6 @@ from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
 
-import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
@@ -283,7 +284,7 @@ def _refine(
     spine: Array,
     ol: Outline,
     outline_tangent: Array,
-    label: NDArray[np.bool_],
+    label: NDArray[np.bool_] | None,
     opts: PathOptions,
     width_hint: float,
     robust: bool = True,
@@ -296,6 +297,8 @@ def _refine(
     ``robust``: guard against bumps on one side (see _bump_robust_mid). On by default in every
     round: a spine pulled towards a bulge in an early round is not fully pulled back later.
     ``station``: rough stations of the outline points along ``spine`` (else a k-d tree).
+    ``label``: each outline point's side; None: the side of ``spine`` it lies on (for the
+    outlines of several pieces, which have no tips to split them at).
     """
     h = opts.spacing_px
     s_spine = arc_length(spine)
@@ -314,6 +317,8 @@ def _refine(
     course_t, _ = _frames(_smooth_xy(spine, sig))
     along = np.abs(np.einsum("ij,ij->i", outline_tangent, course_t[k])) > _COS_SIDE
     use = along & ~ol.on_border
+    if label is None:  # several pieces' outlines: the side is the side of the spine
+        label = d > 0
     n_st = len(spine)
     station = np.rint(s / h).astype(np.int64)
     inside = (station >= 0) & (station < n_st)
@@ -477,14 +482,29 @@ def _ray_hit(origin: Array, direction: Array, a: Array, e: Array, max_t: float) 
     return out
 
 
-def _extend_to_outline(line: Array, ol: Outline, width: float) -> tuple[Array, tuple[bool, bool]]:
-    """Extend both ends along their tangent to the outline (the strip's tip)."""
+def _edges(outlines: list[Outline]) -> tuple[Array, Array]:
+    """Start points and vectors of the closed outlines' edges a[i] -> a[i + 1]."""
+    starts, vecs = [], []
+    for ol in outlines:
+        a = ol.points
+        e = np.empty_like(a)  # closing back to a[0]
+        e[:-1] = a[1:] - a[:-1]
+        e[-1] = a[0] - a[-1]
+        starts.append(a)
+        vecs.append(e)
+    if len(outlines) == 1:
+        return starts[0], vecs[0]
+    return np.concatenate(starts), np.concatenate(vecs)
+
+
+def _extend_to_outline(
+    line: Array, ol: Outline | list[Outline], width: float
+) -> tuple[Array, tuple[bool, bool]]:
+    """Extend both ends along their tangent to the outline (the strip's tip); ``ol`` may be
+    the outlines of several pieces."""
     reach = max(3.0 * width, 12.0)
     look = min(len(line) - 1, 6)
-    a = ol.points
-    e = np.empty_like(a)  # edges a[i] -> a[i + 1], closing back to a[0]
-    e[:-1] = a[1:] - a[:-1]
-    e[-1] = a[0] - a[-1]
+    a, e = _edges(ol if isinstance(ol, list) else [ol])
     hits = []
     for end, prev in ((line[0], line[look]), (line[-1], line[-1 - look])):
         direction = end - prev
@@ -534,6 +554,16 @@ class _FirstEstimate:
     station: Array  # per outline point: its rough station along ``spine`` (warm start)
 
 
+def _outline_tangent(pts: Array) -> Array:
+    """Unit tangents of a closed outline (central differences)."""
+    t = np.empty_like(pts)
+    t[1:-1] = pts[2:] - pts[:-2]
+    t[0] = pts[1] - pts[-1]
+    t[-1] = pts[0] - pts[-2]
+    out: Array = t / np.maximum(_norms(t), 1e-12)[:, None]
+    return out
+
+
 def _first_estimate(ol: Outline, opts: PathOptions) -> _FirstEstimate:
     h = opts.spacing_px
     first, second, label = _sides(ol)
@@ -555,11 +585,7 @@ def _first_estimate(ol: Outline, opts: PathOptions) -> _FirstEstimate:
     if len(spine) < 4:
         raise NothingFoundError("mask: the seam blob is too short to have a centerline")
     spine = _smooth_xy(spine, 3.0 / h)
-    t = np.empty_like(pts)
-    t[1:-1] = pts[2:] - pts[:-2]
-    t[0] = pts[1] - pts[-1]
-    t[-1] = pts[0] - pts[-2]
-    outline_tangent = t / np.maximum(_norms(t), 1e-12)[:, None]
+    outline_tangent = _outline_tangent(pts)
     # The first spine is poor near the ends (there one side takes in the end cap): cut it
     # back by about a width, and let each round extend it straight again so that the cross-
     # strip pairing decides how far the two sides run parallel.
@@ -730,6 +756,7 @@ def centerline_from_mask(
         main_first = _first_estimate(main_outline, opts)
         strips = [strip_centerline(main_outline, opts, rough=True, first=main_first)]
         used = [main_comp]
+        outlines = {id(main_comp): main_outline}
         for comp in others:
             ol = outline(comp.crop, comp.origin, size, opts.outline_sigma_px)
             try:
@@ -738,7 +765,8 @@ def centerline_from_mask(
                 ignored.append(comp.blob.summary("not a strip"))
                 continue
             used.append(comp)
-        rough_line, _, bridges = _join(strips, opts)
+            outlines[id(comp)] = ol
+        rough_line, _, _ = _join(strips, opts)
         widths = [strips[0].width]
         rough_tree = cKDTree(rough_line)  # one tree for all the pieces' checks
         for comp, st in zip(used[1:], strips[1:], strict=True):
@@ -751,7 +779,9 @@ def centerline_from_mask(
                 joined.append(comp)
                 widths.append(st.width)
         if len(joined) > 1:
-            bridged = _bridged_centerline(joined, bridges, _median(widths), size, opts)
+            bridged = _joined_centerline(
+                [outlines[id(c)] for c in joined], rough_line, _median(widths), opts
+            )
             if bridged is None:  # the bridges did not make one strip: the main piece alone
                 for comp in joined[1:]:
                     ignored.append(comp.blob.summary("in line with the seam, but not joined"))
@@ -783,54 +813,72 @@ def centerline_from_mask(
     )
 
 
-def _bridged_centerline(
-    joined: list[Component],
-    bridges: list[tuple[Array, Array]],
-    width: float,
-    size: tuple[int, int],
-    opts: PathOptions,
-) -> tuple[Array, float] | None:
-    """Centerline of a broken seam as one strip: the pieces with their gaps bridged.
+def _hermite_gaps(line: Array, covered: NDArray[np.bool_], margin: int) -> Array:
+    """Replace each interior run of uncovered stations (a break: no outline on either side)
+    and ``margin`` stations on either side of it by a cubic Hermite curve between the run's
+    ends, with the pieces' own end directions: a smooth join, not a straight bridge with
+    kinks where the pieces' centerlines hook into the gap."""
+    n = len(line)
+    idx = np.flatnonzero(covered)
+    if idx.size < 2:
+        return line
+    out = line.copy()
+    # runs of a few stations are the spread of points round a bend, not a break
+    gaps = np.flatnonzero(np.diff(idx) > 3)
+    look = max(3, margin)
+    for g in gaps:
+        a = max(int(idx[g]) - margin, 0)
+        b = min(int(idx[g + 1]) + margin, n - 1)
+        if a < 1 or b > n - 2:
+            continue
+        p0, p1 = line[a], line[b]
+        t0 = line[a] - line[max(a - look, 0)]
+        t1 = line[min(b + look, n - 1)] - line[b]
+        chord = float(np.hypot(*(p1 - p0)))
+        t0 *= chord / max(float(np.hypot(*t0)), 1e-12)
+        t1 *= chord / max(float(np.hypot(*t1)), 1e-12)
+        u = np.linspace(0.0, 1.0, b - a + 1)[:, None]
+        h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+        h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+        out[a : b + 1] = h00 * p0 + h10 * t0 + h01 * p1 + h11 * t1
+    return out
 
-    Each piece alone is poor near its broken ends (a short piece has no clear sides), so each
-    gap is closed by a straight strip of the seam's width between points a width inside the
-    pieces, and the whole is measured again. Inside the pieces the mask stays the evidence.
+
+def _joined_centerline(
+    outlines: list[Outline], rough: Array, width: float, opts: PathOptions
+) -> tuple[Array, float] | None:
+    """Centerline of a broken seam: all its pieces' outlines refined as one strip.
+
+    The rough joined line (pieces' rough centerlines, straight across the gaps) is the first
+    spine; every round pairs the outline points of all pieces across it (the side of a point
+    is the side of the spine it lies on), so near a break each piece's sides still count up
+    to where they end, and inside the gap the offsets are interpolated between the pieces.
+    The gaps themselves are then closed by a smooth curve (``_hermite_gaps``) that continues
+    the pieces' own directions.
     """
-    pad = int(np.ceil(width)) + 4
-    ends = np.array([p for pair in bridges for p in pair])
-    lo = np.floor(ends.min(axis=0)).astype(int) - pad
-    hi = np.ceil(ends.max(axis=0)).astype(int) + pad
-    for c in joined:
-        lo = np.minimum(lo, c.origin)
-        hi = np.maximum(hi, np.array(c.origin) + c.crop.shape[::-1])
-    canvas = np.zeros((int(hi[1] - lo[1]), int(hi[0] - lo[0])), np.uint8)
-    for c in joined:
-        y0, x0 = c.origin[1] - lo[1], c.origin[0] - lo[0]
-        region = canvas[y0 : y0 + c.crop.shape[0], x0 : x0 + c.crop.shape[1]]
-        np.maximum(region, c.crop, out=region)
-    thickness = max(1, int(round(width)))
-    for a, b in bridges:
-        pts = np.rint((np.array([a, b]) - lo) * 16).astype(np.int32).reshape(-1, 1, 2)
-        cv2.polylines(canvas, [pts], False, 1, thickness=thickness, lineType=cv2.LINE_8, shift=4)
-    # keep the image's border: a bridge must not run past it
-    w_img, h_img = size
-    x_in = (np.arange(canvas.shape[1]) + lo[0] >= 0) & (np.arange(canvas.shape[1]) + lo[0] < w_img)
-    y_in = (np.arange(canvas.shape[0]) + lo[1] >= 0) & (np.arange(canvas.shape[0]) + lo[1] < h_img)
-    canvas &= (y_in[:, None] & x_in[None, :]).astype(np.uint8)
-    comps = components(canvas, pad=2)
-    if len(comps) != 1:
-        return None
-    ol = outline(
-        comps[0].crop,
-        (comps[0].origin[0] + int(lo[0]), comps[0].origin[1] + int(lo[1])),
-        size,
-        opts.outline_sigma_px,
-    )
+    h = opts.spacing_px
+    pts = np.concatenate([ol.points for ol in outlines])
+    union = Outline(points=pts, on_border=np.concatenate([ol.on_border for ol in outlines]))
+    tangent = np.concatenate([_outline_tangent(ol.points) for ol in outlines])
+    spine, _ = _trim(resample(rough, h), width)
+    med_width = width
+    s = lo = None
     try:
-        strip = strip_centerline(ol, opts)
+        for _ in range(opts.iterations):
+            grown = _extend_straight(resample(spine, h), 1.5 * med_width + 2.0, h)
+            spine, w, s, lo = _refine(grown, union, tangent, None, opts, med_width)
+            med_width = _median(w)
     except NothingFoundError:
         return None
-    return strip.centerline, strip.width
+    # stations of the final spine that an outline point (on a side) lies near
+    station = np.rint(s / h).astype(np.int64) - lo
+    n_st = len(spine)
+    ok = (station >= 0) & (station < n_st)
+    covered = np.zeros(n_st, bool)
+    covered[station[ok]] = True
+    spine = _hermite_gaps(spine, covered, int(np.ceil(0.5 * med_width / h)))
+    line, _ = _extend_to_outline(spine, outlines, med_width)
+    return resample(line, h), med_width
 
 
 def _is_simple(line: Array) -> bool:

@@ -141,6 +141,19 @@ def test_break_is_bridged() -> None:
     assert err["max"] < 2.0, err
 
 
+@pytest.mark.parametrize("seed", [510, 516, 532])
+def test_break_is_refined_across_and_joined_smoothly(seed: int) -> None:
+    """A break: both pieces' sides count up to the gap and the gap is closed by a smooth
+    curve; a straight drawn bridge re-measured as one strip missed by 1.4-1.9 px here."""
+    s = random_seam(
+        np.random.default_rng(seed), squeeze_out=False, breaks=True, blobs=0, cut_by_border=False
+    )
+    seam = centerline_from_mask(s.mask)
+    assert seam.pieces >= 2
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["max"] < 0.6 and err["mean"] < 0.1, err
+
+
 def test_loose_blobs_are_reported_not_followed() -> None:
     s = random_seam(
         np.random.default_rng(11), squeeze_out=False, breaks=False, blobs=2, cut_by_border=False
