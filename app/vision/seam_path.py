@@ -782,6 +782,10 @@ def centerline_from_mask(
             bridged = _joined_centerline(
                 [outlines[id(c)] for c in joined], rough_line, _median(widths), opts
             )
+            if bridged is not None and not _is_simple(bridged[0]):
+                # pieces side by side (the two edges left of a partly cleaned stretch) make
+                # a joined line that folds back: not one strip
+                bridged = None
             if bridged is None:  # the bridges did not make one strip: the main piece alone
                 for comp in joined[1:]:
                     ignored.append(comp.blob.summary("in line with the seam, but not joined"))
