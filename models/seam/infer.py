@@ -119,27 +119,55 @@ class SeamSegmenter:
         self.refiner_cfg = refiner_cfg
         self.inference = {**INFERENCE_DEFAULTS, **(inference or {})}
         self._runner: Callable[[torch.Tensor], torch.Tensor] | None = None
+        self._backbone: Callable[[torch.Tensor], dict[str, torch.Tensor]] | None = None
 
-    def refiner_runner(self) -> Callable[[torch.Tensor], torch.Tensor]:
-        """What runs the refiner: its ONNX Runtime export (built on first use) or the module."""
-        assert self.refiner is not None
+    def _runtime(self) -> str:
+        """ "onnx" or "torch", as configured and available (ORT runs on the CPU only)."""
         runtime = str(self.inference.get("runtime", "auto"))
         if runtime not in ("auto", "torch", "onnx"):
             raise InputError(f"inference.runtime: expected auto, torch or onnx, got {runtime!r}")
         if runtime == "torch" or self.device.type != "cpu":
+            return "torch"
+        try:
+            import onnxruntime  # noqa: F401
+        except ImportError:
+            if runtime == "onnx":
+                raise InputError(
+                    "inference.runtime: onnx requested but onnxruntime is not installed"
+                ) from None
+            return "torch"
+        return "onnx"
+
+    def refiner_runner(self) -> Callable[[torch.Tensor], torch.Tensor]:
+        """What runs the refiner: its ONNX Runtime export (built on first use) or the module."""
+        assert self.refiner is not None
+        if self._runtime() == "torch":
             return self.refiner
         if self._runner is None:
-            try:
-                from models.seam.onnx_refiner import OnnxRefiner
+            from models.seam.onnx_runtime import OnnxRefiner
 
-                self._runner = OnnxRefiner(self.refiner)
-            except ImportError:
-                if runtime == "onnx":
-                    raise InputError(
-                        "inference.runtime: onnx requested but onnxruntime is not installed"
-                    ) from None
-                self._runner = self.refiner
+            self._runner = OnnxRefiner(self.refiner)
         return self._runner
+
+    def backbone_runner(self) -> Callable[[torch.Tensor], dict[str, torch.Tensor]]:
+        """What runs the detector's backbone: its ONNX Runtime export or the module."""
+        if self._runtime() == "torch":
+            return self.detector.backbone
+        if self._backbone is None:
+            from models.seam.onnx_runtime import OnnxBackbone
+
+            self._backbone = OnnxBackbone(self.detector.backbone)
+        return self._backbone
+
+    def _detect(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
+        """torchvision's GeneralizedRCNN.forward (eval), with the backbone swappable."""
+        det = self.detector
+        original = [(int(x.shape[-2]), int(x.shape[-1]))]
+        images, _ = det.transform([x])
+        features = self.backbone_runner()(images.tensors)
+        proposals, _ = det.rpn(images, features)
+        detections, _ = det.roi_heads(features, proposals, images.image_sizes)
+        return det.transform.postprocess(detections, images.image_sizes, original)[0]
 
     @property
     def score_threshold(self) -> float:
@@ -177,7 +205,7 @@ class SeamSegmenter:
         h, w = image_bgr.shape[:2]
         small, _ = detector_input(image_bgr, int(inf["detector_max_side"]))
         x = torch.from_numpy(small).to(self.device).permute(2, 0, 1).float() / 255.0
-        out = self.detector([x])[0]
+        out = self._detect(x)
         scores = out["scores"].cpu().numpy()
         keep = scores >= float(inf["min_score"])
         boxes = out["boxes"][keep].cpu().numpy() * (w / small.shape[1])

@@ -3,6 +3,7 @@ picks its runtime as configured."""
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
 import torch
@@ -29,7 +30,7 @@ def _refiner() -> RefinerNet:
 
 @pytest.mark.parametrize("shape", [(96, 128), (64, 384), (96, 48)])
 def test_onnx_refiner_matches_torch(shape: tuple[int, int]) -> None:
-    from models.seam.onnx_refiner import OnnxRefiner
+    from models.seam.onnx_runtime import OnnxRefiner
 
     net = _refiner()
     runner = OnnxRefiner(net, threads=1)
@@ -47,7 +48,7 @@ def _segmenter(runtime: str) -> SeamSegmenter:
 
 
 def test_runtime_choice() -> None:
-    from models.seam.onnx_refiner import OnnxRefiner
+    from models.seam.onnx_runtime import OnnxRefiner
 
     assert isinstance(_segmenter("auto").refiner_runner(), OnnxRefiner)
     assert isinstance(_segmenter("onnx").refiner_runner(), OnnxRefiner)
@@ -71,3 +72,40 @@ def test_refined_masks_agree_between_runtimes() -> None:
     b, pb = refine_mask(seg.refiner, image, rough, cfg)
     assert abs(pa - pb) < 1e-3
     assert np.mean(a != b) < 1e-3
+
+
+def test_onnx_backbone_matches_torch() -> None:
+    from models.seam.onnx_runtime import OnnxBackbone
+
+    torch.manual_seed(0)
+    backbone = build_segmenter(architecture="mobilenet_v3_fpn_cpu").backbone.eval()
+    runner = OnnxBackbone(backbone, threads=1)
+    x = torch.rand(1, 3, 224, 320)
+    with torch.no_grad():
+        want = backbone(x)
+    got = runner(x)
+    assert list(got) == list(want)
+    for k in want:
+        assert torch.allclose(got[k], want[k], atol=1e-4, rtol=1e-4), k
+
+
+def test_shipped_model_detects_the_same_with_both_runtimes() -> None:
+    """The whole detector stage (backbone in ORT, heads in torch) against torch alone."""
+    from models.seam.infer import DEFAULT_WEIGHTS
+
+    if not DEFAULT_WEIGHTS.is_file():
+        pytest.skip("no shipped weights")
+    image = np.full((480, 640, 3), 150, np.uint8)
+    cv2.line(image, (120, 420), (520, 80), (245, 245, 245), 12)
+    image = cv2.GaussianBlur(image, (5, 5), 1.0)
+    results = []
+    for runtime in ("torch", "onnx"):
+        seg = SeamSegmenter.load()
+        seg.inference["runtime"] = runtime
+        results.append(seg.rough(image))
+    (a, b) = results
+    assert len(a) == len(b) and len(a) > 0
+    for (ma, sa, ba), (mb, sb, bb) in zip(a, b, strict=True):
+        assert abs(sa - sb) < 1e-3
+        assert np.allclose(ba, bb, atol=0.05)
+        assert np.mean(ma != mb) < 1e-3
