@@ -77,11 +77,32 @@ def gaussian_filter1d(values: Array, sigma: float, mode: str = "nearest") -> Arr
     return out
 
 
+def _smooth_rows(rows: Array, sigma: float, mode: str = "nearest") -> Array:
+    """gaussian_filter1d of each row of a (k, n) array, in one convolution.
+
+    The rows are padded one after another into one signal: every output's window stays
+    inside its own row's padding, so each row's result is exactly its own filter's.
+    """
+    k = _kernel(round(float(sigma), 3))
+    r = (len(k) - 1) // 2
+    m, n = rows.shape
+    padded = np.empty((m, n + 2 * r))
+    padded[:, r : r + n] = rows
+    if mode == "nearest":
+        padded[:, :r] = rows[:, :1]
+        padded[:, r + n :] = rows[:, -1:]
+    else:
+        padded[:, :r] = 0.0
+        padded[:, r + n :] = 0.0
+    flat = np.empty(m * (n + 2 * r))
+    flat[: m * (n + 2 * r) - 2 * r] = np.convolve(padded.ravel(), k, mode="valid")
+    out: Array = flat.reshape(m, n + 2 * r)[:, :n]
+    return out
+
+
 def _smooth_xy(poly: Array, sigma: float, mode: str = "nearest") -> Array:
     """gaussian_filter1d on both columns of an (n, 2) polyline."""
-    out = np.empty_like(poly)
-    out[:, 0] = gaussian_filter1d(poly[:, 0], sigma, mode)
-    out[:, 1] = gaussian_filter1d(poly[:, 1], sigma, mode)
+    out: Array = _smooth_rows(poly.T, sigma, mode).T
     return out
 
 
@@ -361,8 +382,10 @@ def _smooth_where(values: Array, weight: Array, sigma: float, den: Array | None 
 
     ``den``: the smoothed weight, when already computed for this weight and sigma."""
     if den is None:
-        den = _weight_norm(weight, sigma)
-    num = gaussian_filter1d(weight * values, sigma, mode="constant")
+        num, den = _smooth_rows(np.stack([weight * values, weight]), sigma, mode="constant")
+        den = np.maximum(den, 1e-9)
+    else:
+        num = gaussian_filter1d(weight * values, sigma, mode="constant")
     out: Array = num / den
     return out
 
@@ -410,11 +433,15 @@ def _one_sided_runs(
     ex1 = a1 - np.interp(idx, ci, a1[ci])
     ex2 = a2 - np.interp(idx, ci, a2[ci])
     edges = np.flatnonzero(np.diff(np.concatenate([[0], flag.astype(np.int8), [0]])))
-    for i0, i1 in zip(edges[::2], edges[1::2], strict=True):
-        m1, m2 = float(ex1[i0:i1].mean()), float(ex2[i0:i1].mean())
-        big, small = max(m1, m2), min(m1, m2)
-        if big > opts.bump_tol_px and small < opts.bump_one_sided * big:
-            out[i0:i1] = True
+    i0, i1 = edges[::2], edges[1::2]
+    # per-run means of both sides at once (one reduceat over the runs' starts and ends)
+    sums = np.add.reduceat(np.stack([ex1, ex2]), edges[edges < n], axis=1)[:, ::2]
+    means = sums / (i1 - i0)
+    big, small = means.max(axis=0), means.min(axis=0)
+    one_sided = (big > opts.bump_tol_px) & (small < opts.bump_one_sided * big)
+    if one_sided.any():
+        run_of = np.cumsum(np.diff(np.concatenate([[0], flag.astype(np.int8)])) > 0) - 1
+        out = flag & one_sided[np.maximum(run_of, 0)]
     return out
 
 
@@ -456,8 +483,9 @@ def _bump_robust_mid(e1: Array, e2: Array, opts: PathOptions) -> Array:
         return mid
     idx = np.arange(n)
     # each side's trend: its calm stations (lightly smoothed: pixel steps) bridged straight
-    t1 = np.interp(idx, ci, gaussian_filter1d(a1[ci], 1.5))
-    t2 = np.interp(idx, ci, gaussian_filter1d(a2[ci], 1.5))
+    calm1, calm2 = _smooth_rows(np.stack([a1[ci], a2[ci]]), 1.5)
+    t1 = np.interp(idx, ci, calm1)
+    t2 = np.interp(idx, ci, calm2)
     b1, b2 = a1 - t1, a2 - t2
     c1 = np.minimum(b1, np.maximum(b2, 0.0) + opts.bump_margin_px)
     c2 = np.minimum(b2, np.maximum(b1, 0.0) + opts.bump_margin_px)
