@@ -5,10 +5,14 @@ stopped (training resumes from its checkpoint):
 
 1. synthetic wrist-camera sets from the scene renderer (``datasets.synthetic.wrist_set``):
    train and val before training, a fresh test set after it (three different seeds);
-2. training with configs/train_seam.yaml for ``--minutes`` (CPU, or the GPU when present);
-3. evaluation on the test set: the full model and, to show what each stage adds, the detector's
+2. stage 1: configs/train_seam.yaml from scratch for ``--minutes`` on the first ``--train-n``
+   training images (CPU, or the GPU when present);
+3. stage 2: configs/train_seam_continue.yaml from stage 1's weights for ``--stage2-minutes`` on
+   ``--stage2-train-n`` images (the same seed, so stage 1's images are among them), with the
+   refiner's hard negatives; ``--stage2-minutes 0`` ships stage 1;
+4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
-4. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
+5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ REPO = Path(__file__).resolve().parents[2]
 WEIGHTS = REPO / "models" / "weights" / "seam.pt"
 MANIFEST = WEIGHTS.with_suffix(".json")
 CONFIG = REPO / "configs" / "train_seam.yaml"
+CONFIG_STAGE2 = REPO / "configs" / "train_seam_continue.yaml"
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
 
 
@@ -86,8 +91,10 @@ def stage_table(weights: Path, data: Path, device: str) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--minutes", type=float, default=62.0)
-    parser.add_argument("--train-n", type=int, default=150)
+    parser.add_argument("--minutes", type=float, default=82.0, help="stage 1 budget")
+    parser.add_argument("--train-n", type=int, default=150, help="stage 1 training images")
+    parser.add_argument("--stage2-minutes", type=float, default=90.0)
+    parser.add_argument("--stage2-train-n", type=int, default=500)
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -116,25 +123,49 @@ def main(argv: list[str] | None = None) -> int:
         "train": make_set(root / "train", args.train_n, args.train_seed),
         "val": make_set(root / "val", args.val_n, args.val_seed),
     }
-    run = args.out / "run"
     command = "python -m models.seam.train_default " + " ".join(
         f"--{k.replace('_', '-')} {v}"
         for k, v in vars(args).items()
         if k not in ("out", "no_ship", "note")
     )
-    if not ((run / "model.pt").is_file() and (run / "metrics.json").is_file()):
+
+    def _stage(run: Path, train_set: Path, config: Path, minutes: float, init: Path | None) -> None:
+        if (run / "model.pt").is_file() and (run / "metrics.json").is_file():
+            return
+        resume = (run / "checkpoint.pt").is_file()
         train(
-            data["train"],
+            train_set,
             run,
             val=data["val"],
-            config=load_config(CONFIG, TrainConfig),
-            minutes=args.minutes,
+            config=load_config(config, TrainConfig),
+            minutes=minutes,
             device=args.device,
-            resume=(run / "checkpoint.pt").is_file(),
+            init=None if (init is None or resume) else str(init),
+            resume=resume,
             command=command,
         )
+
+    run = args.out / "run"
+    _stage(run, data["train"], CONFIG, args.minutes, None)
+    stages_run = [{"config": str(CONFIG.relative_to(REPO)), "run": run}]
+    if args.stage2_minutes > 0:
+        data["train2"] = make_set(root / "train2", args.stage2_train_n, args.train_seed)
+        run2 = args.out / "run2"
+        _stage(run2, data["train2"], CONFIG_STAGE2, args.stage2_minutes, run / "model.pt")
+        stages_run.append({"config": str(CONFIG_STAGE2.relative_to(REPO)), "run": run2})
+        run = run2
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
+    training_stages = [
+        {
+            "config": st["config"],
+            **{
+                k: json.loads((st["run"] / "metrics.json").read_text())["train"][k]
+                for k in ("minutes", "images", "steps", "elapsed_s", "device")
+            },
+        }
+        for st in stages_run
+    ]
     # The file to ship: the run's weights with this code's inference settings (refined scoring,
     # axis search, operating threshold); every figure below is measured on this very file.
     shipped = args.out / "seam.pt"
@@ -151,16 +182,20 @@ def main(argv: list[str] | None = None) -> int:
         "architecture": val_metrics["train"]["architecture"],
         "command": command,
         "config": str(CONFIG.relative_to(REPO)),
+        "training_stages": training_stages,
         "data": {
             "generator": GENERATOR,
             "generator_sha256": sha256(REPO / "datasets" / "synthetic" / "wrist_set.py"),
             "train": {"images": args.train_n, "seed": args.train_seed},
+            "train_stage2": {"images": args.stage2_train_n, "seed": args.train_seed},
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
         },
-        "minutes": args.minutes,
+        "minutes": args.minutes + args.stage2_minutes,
         "device": val_metrics["train"]["device"],
-        "steps": val_metrics["train"]["steps"],
+        "steps": {
+            k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")
+        },
         "metrics": {
             "test": {
                 k: test[k]
