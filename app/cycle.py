@@ -157,18 +157,21 @@ class Reporter(Protocol):
     def fixed_overlay(self, record: CornerRecord, image: Any, result: Any) -> str | None: ...
 
     def wrist_overlay(
-        self, record: CornerRecord, image: Any, detection: Any, centerline_px: Any, pass_no: int
+        self, record: CornerRecord, image: Any, detection: Any, lines_px: Any, pass_no: int
     ) -> str | None: ...
 
 
-def residual_pass(
+def residual_cuts(
     points_base: NDArray[np.float64], direction: NDArray[np.float64], min_length_m: float
-) -> NDArray[np.float64]:
-    """A pass along the seam direction over leftover flash points (N, 3, base frame).
+) -> list[NDArray[np.float64]]:
+    """Cuts along the seam direction over leftover flash points (N, 3, base frame), one pass.
 
-    The points are grouped into specks (gaps over 1.5 mm split them); the pass runs through
-    each speck's centre line, speck after speck along the seam, each stretch at least
-    ``min_length_m`` long, so specks on both sides of the seam line are all cut in one pass."""
+    The points are grouped into specks (gaps over 1.5 mm split them); each speck gets a
+    stretch through its centre line along the seam, at least ``min_length_m`` long. The
+    stretches go into as few cuts as possible, each running forward along the seam with no
+    two of its stretches side by side (greedy interval partitioning), so that specks on both
+    sides of the seam at the same place are each cut over their whole length: a single line
+    cannot pass through both. Returns the cuts as polylines (M, 3)."""
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
     from scipy.spatial import cKDTree
@@ -189,16 +192,45 @@ def residual_pass(
             lo, hi = mid - min_length_m / 2, mid + min_length_m / 2
         stretches.append((lo, hi, centre - (centre @ d) * d))
     stretches.sort(key=lambda item: item[0])
-    line: list[NDArray[np.float64]] = []
-    reached = -np.inf
-    for lo, hi, offset in stretches:
-        lo = max(lo, reached)  # a speck beside an earlier one: go on from where the pass is
-        if hi <= lo:
-            continue
-        t = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / 0.001)) + 1))
-        line.append(offset + t[:, None] * d)
-        reached = hi
-    return np.concatenate(line)
+    chains: list[list[tuple[float, float, NDArray[np.float64]]]] = []
+    for stretch in stretches:
+        # the first cut this stretch can follow on, without overlapping its last stretch
+        for chain in chains:
+            if chain[-1][1] <= stretch[0]:
+                chain.append(stretch)
+                break
+        else:
+            chains.append([stretch])
+    cuts = []
+    for chain in chains:
+        line = []
+        for lo, hi, offset in chain:
+            t = np.linspace(lo, hi, max(2, int(np.ceil((hi - lo) / 0.001)) + 1))
+            line.append(offset + t[:, None] * d)
+        cuts.append(np.concatenate(line))
+    return cuts
+
+
+def join_toolpaths(toolpaths: list[Any]) -> Any:
+    """One toolpath running several planned cuts in turn (each with its own approach and
+    retreat, the tool on only in the cuts); pass indices stay distinct per cut."""
+    from app.planning.toolpath import Toolpath
+
+    if len(toolpaths) == 1:
+        return toolpaths[0]
+    index, offset = [], 0
+    for tp in toolpaths:
+        index.append(np.where(tp.pass_index >= 0, tp.pass_index + offset, -1))
+        offset += int(tp.pass_index.max()) + 1
+    return Toolpath(
+        poses=np.concatenate([tp.poses for tp in toolpaths]),
+        speeds=np.concatenate([tp.speeds for tp in toolpaths]),
+        accelerations=np.concatenate([tp.accelerations for tp in toolpaths]),
+        blend_radii=np.concatenate([tp.blend_radii for tp in toolpaths]),
+        tool_on=np.concatenate([tp.tool_on for tp in toolpaths]),
+        pass_index=np.concatenate(index),
+        metadata={"cuts": [tp.metadata for tp in toolpaths]},
+    )
 
 
 class CycleFaultError(Exception):
@@ -281,7 +313,9 @@ class CleaningCycle:
         if phase is Phase.INSPECT:
             return self._inspect(task, record, ctx)
         if phase is Phase.PLAN:
-            toolpath = self.station.plan_cleaning(ctx["centerline_base"], task)
+            toolpath = join_toolpaths(
+                [self.station.plan_cleaning(cut, task) for cut in ctx["cuts_base"]]
+            )
             # Validate before the tool spins up; move_path validates again before sending.
             report = self.station.robot.validate(toolpath)
             record.inspections[-1]["toolpath_waypoints"] = len(toolpath)
@@ -390,6 +424,7 @@ class CleaningCycle:
             points = centerline_to_base(
                 centerline_px, camera, base_from_flange, task.profile_height_m
             )
+            lines_px = [centerline_px]
         except InputError as exc:  # the model's mask is not one strip (it crosses itself)
             record.message = f"seam mask gives no usable path: {exc}"
             return Phase.FLAGGED
@@ -403,30 +438,35 @@ class CleaningCycle:
             on_plane = back_project_to_plane(
                 camera, pixels, base_from_camera, task.profile_height_m
             )
-            points = residual_pass(on_plane, ctx["direction"], self.settings.min_residual_pass_m)
-            centerline_px = camera.project(transform_points(invert(base_from_camera), points))
+            cuts = residual_cuts(on_plane, ctx["direction"], self.settings.min_residual_pass_m)
+            points = np.concatenate(cuts)
+            lines_px = [
+                camera.project(transform_points(invert(base_from_camera), cut)) for cut in cuts
+            ]
             inspection["residual"] = True
+            inspection["residual_cuts"] = len(cuts)
             ctx["residual"] = True
         else:
+            cuts = [points]
             # A piece much shorter than the miter is leftover flash the tool's edge missed, not
             # the seam: its pass aims at the piece and is not scored as seam following.
             length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
             miter = task.profile_width_m * np.sqrt(2.0)
             ctx["residual"] = record.passes > 0 and length < self.settings.residual_fraction * miter
         if self.reporter:
-            name = self.reporter.wrist_overlay(
-                record, frame.image, best, centerline_px, record.passes
-            )
+            name = self.reporter.wrist_overlay(record, frame.image, best, lines_px, record.passes)
             if name:
                 record.images.append(name)
         # Leftovers after a pass are cut along the located seam whatever their own shape.
         problem = "" if ctx["residual"] else self._implausible(points, task, ctx["direction"])
         inspection["path_points"] = len(points)
-        inspection["path_length_m"] = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+        inspection["path_length_m"] = float(
+            sum(np.sum(np.linalg.norm(np.diff(cut, axis=0), axis=1)) for cut in cuts)
+        )
         if problem:
             record.message = f"implausible seam: {problem}"
             return Phase.FLAGGED
-        ctx["centerline_base"] = points
+        ctx["cuts_base"] = cuts
         return Phase.PLAN
 
     def _on_seam_line(

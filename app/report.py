@@ -45,18 +45,20 @@ class RunReporter:
         record: Any,
         image: NDArray[np.uint8],
         detection: Any,
-        centerline_px: NDArray[np.float64] | None,
+        lines_px: list[NDArray[np.float64]] | None,
         pass_no: int,
     ) -> str | None:
+        """The wrist image with the seam mask tinted and the cut lines (pixels) drawn."""
         canvas = image.copy()
         if detection is not None:
             mask = np.asarray(detection.mask, dtype=bool)
             tint = canvas.astype(np.float32)
             tint[mask] = 0.5 * tint[mask] + 0.5 * np.array(CYAN, np.float32)
             canvas = tint.astype(np.uint8)
-        if centerline_px is not None and len(centerline_px) > 1:
-            pts = np.round(centerline_px * 4).astype(np.int32).reshape(-1, 1, 2)
-            cv2.polylines(canvas, [pts], False, RED, 1, cv2.LINE_AA, shift=2)
+        for line in lines_px or []:
+            if len(line) > 1:
+                pts = np.round(np.asarray(line) * 4).astype(np.int32).reshape(-1, 1, 2)
+                cv2.polylines(canvas, [pts], False, RED, 1, cv2.LINE_AA, shift=2)
         label = f"{record.task.key} look {pass_no}: " + (
             f"seam {detection.score:.2f}" if detection is not None else "no seam"
         )

@@ -20,6 +20,7 @@ from app.cycle import CornerTask, CycleSettings, ExecutedPass
 from app.errors import InputError
 from app.station_config import (
     CameraConfig,
+    CleaningConfig,
     OpenCVCameraConfig,
     ReplayCameraConfig,
     SimCameraConfig,
@@ -166,7 +167,6 @@ class Station:
         self._pass_mark = log.mark() if log is not None else 0
 
     def plan_cleaning(self, centerline_base: Array, task: CornerTask) -> Any:
-        from app.planning.config import PlannerConfig
         from app.planning.planner import plan
         from calibration.se3 import rotvec_to_matrix
 
@@ -176,21 +176,8 @@ class Station:
         tcp_x = rotvec_to_matrix(self.robot.state().tcp_pose[3:])[:, 0]
         if c.heading != "hold" and np.dot(centerline_base[-1] - centerline_base[0], tcp_x) < 0:
             centerline_base = centerline_base[::-1]
-        config = PlannerConfig(
-            spacing_m=c.spacing_m,
-            lead_in_m=c.lead_in_m,
-            lead_out_m=c.lead_out_m,
-            lead_angle_rad=float(np.deg2rad(c.lead_angle_deg)),
-            tilt_angle_rad=float(np.deg2rad(c.tilt_angle_deg)),
-            pass_depths_m=tuple(c.pass_depths_m),
-            speed_mps=c.speed_m_s,
-            accel_mps2=c.accel_m_s2,
-            approach_height_m=c.approach_height_m,
-            heading=c.heading,
-            hold_axis=(float(tcp_x[0]), float(tcp_x[1]), float(tcp_x[2])),
-        )
         # The top face is flat and level: its normal is the base z axis.
-        return plan(centerline_base, (0.0, 0.0, 1.0), config)
+        return plan(centerline_base, (0.0, 0.0, 1.0), planner_config(c, tcp_x))
 
     def after_pass(self, task: CornerTask, toolpath: Any) -> Array:
         """Tool-tip points that cut during the pass. On the sim station they come from the
@@ -210,6 +197,28 @@ class Station:
         if self.world is None:
             return {}
         return self.world.truth(task.corner_index, executed)
+
+
+def planner_config(c: CleaningConfig, tcp_x: Array) -> Any:
+    """The planner's settings for a cleaning pass; ``tcp_x`` is the wrist's heading at the look
+    (kept by the "hold" heading)."""
+    from app.planning.config import PlannerConfig
+
+    return PlannerConfig(
+        spacing_m=c.spacing_m,
+        noise_m=c.centerline_noise_m,
+        dp_tolerance_m=c.path_tolerance_m,
+        lead_in_m=c.lead_in_m,
+        lead_out_m=c.lead_out_m,
+        lead_angle_rad=float(np.deg2rad(c.lead_angle_deg)),
+        tilt_angle_rad=float(np.deg2rad(c.tilt_angle_deg)),
+        pass_depths_m=tuple(c.pass_depths_m),
+        speed_mps=c.speed_m_s,
+        accel_mps2=c.accel_m_s2,
+        approach_height_m=c.approach_height_m,
+        heading=c.heading,
+        hold_axis=(float(tcp_x[0]), float(tcp_x[1]), float(tcp_x[2])),
+    )
 
 
 @dataclass(frozen=True)

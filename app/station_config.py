@@ -82,6 +82,13 @@ class CleaningConfig(Config):
     # One pass per depth below the top face (m): [0.0] shaves the flash off flush.
     pass_depths_m: list[float] = Field(default_factory=lambda: [0.0], min_length=1)
     approach_height_m: float = Field(0.03, gt=0)
+    # The vision centerline's noise (1 sigma, m): the planner's smoothing spline may pass this
+    # far from each point. A mask edge is quantised to a pixel (sigma 0.29 px per edge, 0.2 px
+    # for their mid-line); at 0.28 mm/px that is ~0.05 mm. A larger value lets the spline cut
+    # through the seam's real waviness (0.2 mm: path RMS 0.2-0.3 mm on the oracle masks).
+    centerline_noise_m: float = Field(0.00005, gt=0, le=0.002)
+    # Waypoints (and blends) stay this close to the smoothed centerline (m).
+    path_tolerance_m: float = Field(0.00005, gt=0, le=0.002)
     lead_angle_deg: float = 0.0
     tilt_angle_deg: float = 0.0
     # "hold": the round cleaning spindle keeps the wrist's heading from the look (no wrist

@@ -218,17 +218,59 @@ def test_a_path_that_fails_validation_flags_the_corner_and_sends_nothing() -> No
     assert "move_path" not in station.calls and "tool_on" not in station.calls
 
 
-def test_residual_pass_visits_specks_on_both_sides_in_order() -> None:
-    from app.cycle import residual_pass
+def _speck(rng, s: tuple[float, float], n: tuple[float, float], count: int = 50) -> np.ndarray:
+    return np.column_stack([rng.uniform(*s, count), rng.uniform(*n, count), np.full(count, 0.08)])
+
+
+def _reach(cuts: list[np.ndarray], points: np.ndarray) -> np.ndarray:
+    """Distance of each point to the nearest cut (polylines densified to 0.1 mm)."""
+    from app.planning.curve import point_to_polyline
+
+    return np.min([point_to_polyline(points, cut) for cut in cuts], axis=0)
+
+
+def test_residual_cuts_visit_specks_on_both_sides_in_order() -> None:
+    from app.cycle import residual_cuts
 
     rng = np.random.default_rng(0)
-    left = np.column_stack([rng.uniform(0.010, 0.013, 50), rng.uniform(0.0015, 0.0025, 50)])
-    right = np.column_stack([rng.uniform(0.030, 0.032, 50), rng.uniform(-0.0025, -0.0015, 50)])
-    pts = np.column_stack([np.vstack([right, left]), np.full(100, 0.08)])
-    path = residual_pass(pts, np.array([1.0, 0.0]), 0.004)
-    assert np.all(np.diff(path[:, 0]) >= -1e-12)  # monotone along the seam
-    near = lambda p, q: np.min(np.linalg.norm(path[:, :2] - [p, q], axis=1))  # noqa: E731
-    assert near(0.0115, 0.002) < 0.001 and near(0.031, -0.002) < 0.001
+    left = _speck(rng, (0.010, 0.013), (0.0015, 0.0025))
+    right = _speck(rng, (0.030, 0.032), (-0.0025, -0.0015))
+    cuts = residual_cuts(np.vstack([right, left]), np.array([1.0, 0.0]), 0.004)
+    assert len(cuts) == 1  # one after the other along the seam: one cut
+    assert np.all(np.diff(cuts[0][:, 0]) >= -1e-12)  # monotone along the seam
+    assert _reach(cuts, left).max() < 0.001 and _reach(cuts, right).max() < 0.001
+
+
+def test_residual_cuts_reach_the_whole_of_specks_side_by_side() -> None:
+    """Specks on both sides of the seam at the same place (flash wider than the tool on both
+    edges) are each cut over their whole length: one line along the seam reaches neither."""
+    from app.cycle import residual_cuts
+
+    rng = np.random.default_rng(1)
+    above = _speck(rng, (0.030, 0.038), (0.0035, 0.0042))
+    below = _speck(rng, (0.032, 0.040), (-0.0042, -0.0035))
+    later = _speck(rng, (0.060, 0.062), (0.0035, 0.0040))
+    cuts = residual_cuts(np.vstack([above, below, later]), np.array([1.0, 0.0]), 0.008)
+    assert len(cuts) == 2
+    for cut in cuts:
+        assert np.all(np.diff(cut[:, 0]) >= -1e-12)
+    # every leftover point within 1 mm of a cut: well inside the 3.5 mm tool radius
+    assert _reach(cuts, np.vstack([above, below, later])).max() < 0.001
+
+
+def test_join_toolpaths_runs_each_cut_with_the_tool_off_between() -> None:
+    from app.cycle import join_toolpaths
+    from app.planning.planner import plan
+
+    a = np.column_stack([np.linspace(0.40, 0.41, 6), np.full(6, 0.004), np.full(6, 0.08)])
+    b = a + np.array([0.0, -0.008, 0.0])
+    parts = [plan(p, (0.0, 0.0, 1.0)) for p in (a, b)]
+    joined = join_toolpaths(parts)
+    assert len(joined) == len(parts[0]) + len(parts[1])
+    assert set(joined.pass_index[joined.tool_on]) == {0, 1}
+    # between the cuts the tool is off and the move is above the top face
+    gap = slice(len(parts[0]) - 1, len(parts[0]) + 1)
+    assert not np.any(joined.tool_on[gap]) and np.all(joined.positions[gap, 2] > 0.09)
 
 
 def test_a_path_the_planner_refuses_flags_the_corner() -> None:
