@@ -65,6 +65,7 @@ class CycleSettings:
     min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
     seam_corridor_m: float = 0.008  # detections must lie this close to the located seam line
     residual_fraction: float = 0.25  # after a pass, pieces shorter than this x miter are leftovers
+    residual_lane_m: float = 0.004  # leftovers wider across the seam get one cut per lane
     approach_joint_speed: float = 1.0  # rad/s
     approach_joint_accel: float = 1.4  # rad/s^2
 
@@ -162,11 +163,17 @@ class Reporter(Protocol):
 
 
 def residual_cuts(
-    points_base: NDArray[np.float64], direction: NDArray[np.float64], min_length_m: float
+    points_base: NDArray[np.float64],
+    direction: NDArray[np.float64],
+    min_length_m: float,
+    lane_m: float = 0.004,
 ) -> list[NDArray[np.float64]]:
     """Cuts along the seam direction over leftover flash points (N, 3, base frame), one pass.
 
-    The points are grouped into specks (gaps over 1.5 mm split them); each speck gets a
+    The points are grouped into specks (gaps over 1.5 mm split them); a speck wider across
+    the seam than ``lane_m`` (what one cut clears with a margin: the cutter's diameter less
+    its placement error) is split into lanes across the seam, so the two edges of a bulge
+    the first pass left are not aimed at through their empty middle. Each speck or lane gets a
     stretch through its centre line along the seam, at least ``min_length_m`` long. The
     stretches go into as few cuts as possible, each running forward along the seam with no
     two of its stretches side by side (greedy interval partitioning), so that specks on both
@@ -177,15 +184,23 @@ def residual_cuts(
     from scipy.spatial import cKDTree
 
     d = np.array([direction[0], direction[1], 0.0]) / np.linalg.norm(direction)
+    across_axis = np.array([-d[1], d[0], 0.0])
     pairs = cKDTree(points_base[:, :2]).query_pairs(0.0015, output_type="ndarray")
     n = len(points_base)
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
     _, labels = connected_components(graph, directed=False)
-    stretches = []
+    pieces = []
     for k in np.unique(labels):
         speck = points_base[labels == k]
-        centre = speck.mean(axis=0)
-        s = speck @ d
+        across = speck @ across_axis
+        lanes = max(1, int(np.ceil((across.max() - across.min()) / lane_m - 1e-9)))
+        edges = np.linspace(across.min(), across.max(), lanes + 1)
+        lane = np.clip(np.searchsorted(edges, across, side="right") - 1, 0, lanes - 1)
+        pieces += [speck[lane == j] for j in range(lanes) if np.any(lane == j)]
+    stretches = []
+    for piece in pieces:
+        centre = piece.mean(axis=0)
+        s = piece @ d
         lo, hi = float(s.min()), float(s.max())
         if hi - lo < min_length_m:
             mid = (lo + hi) / 2
@@ -418,6 +433,7 @@ class CleaningCycle:
             record.message = f"seam still seen after {record.passes} passes (pass limit)"
             return Phase.FLAGGED
         best = seam_mask
+        residual = False
         try:
             path = centerline_from_mask(best.mask)
             centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
@@ -425,34 +441,41 @@ class CleaningCycle:
                 centerline_px, camera, base_from_flange, task.profile_height_m
             )
             lines_px = [centerline_px]
-        except InputError as exc:  # the model's mask is not one strip (it crosses itself)
-            record.message = f"seam mask gives no usable path: {exc}"
-            return Phase.FLAGGED
-        except NothingFoundError as exc:
-            if record.passes == 0:  # the first look must show a seam, not specks
-                record.message = f"seam mask gives no path: {exc}"
+        except (InputError, NothingFoundError) as exc:
+            if record.passes == 0:  # the first look must show one seam strip, not specks
+                record.message = f"seam mask gives no usable path: {exc}"
                 return Phase.FLAGGED
             # After a pass, what is left is often a blob or two the tool's edge missed: too
-            # short to be a seam, but still flash. Clean it along the located seam direction.
+            # short (or too lumpy) to be a seam, but still flash.
+            residual = True
+        else:
+            # A piece much shorter than the miter is leftover flash the tool's edge missed, not
+            # the seam: its own centerline (often across the seam, for the edges of a bulge)
+            # says little about where the flash is; it is cut like any other leftover.
+            length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
+            miter = task.profile_width_m * np.sqrt(2.0)
+            residual = record.passes > 0 and length < self.settings.residual_fraction * miter
+        if residual:
+            # Leftovers are cut along the located seam direction, through every speck.
             pixels = np.argwhere(np.asarray(best.mask) > 0)[:, ::-1].astype(np.float64)
             on_plane = back_project_to_plane(
                 camera, pixels, base_from_camera, task.profile_height_m
             )
-            cuts = residual_cuts(on_plane, ctx["direction"], self.settings.min_residual_pass_m)
+            cuts = residual_cuts(
+                on_plane,
+                ctx["direction"],
+                self.settings.min_residual_pass_m,
+                self.settings.residual_lane_m,
+            )
             points = np.concatenate(cuts)
             lines_px = [
                 camera.project(transform_points(invert(base_from_camera), cut)) for cut in cuts
             ]
             inspection["residual"] = True
             inspection["residual_cuts"] = len(cuts)
-            ctx["residual"] = True
         else:
             cuts = [points]
-            # A piece much shorter than the miter is leftover flash the tool's edge missed, not
-            # the seam: its pass aims at the piece and is not scored as seam following.
-            length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
-            miter = task.profile_width_m * np.sqrt(2.0)
-            ctx["residual"] = record.passes > 0 and length < self.settings.residual_fraction * miter
+        ctx["residual"] = residual
         if self.reporter:
             name = self.reporter.wrist_overlay(record, frame.image, best, lines_px, record.passes)
             if name:

@@ -258,6 +258,38 @@ def test_residual_cuts_reach_the_whole_of_specks_side_by_side() -> None:
     assert _reach(cuts, np.vstack([above, below, later])).max() < 0.001
 
 
+def test_residual_cuts_split_a_leftover_wider_than_a_cut_into_lanes() -> None:
+    """The two edges of a bulge the first pass left, joined past the corner's tip: one speck
+    11 mm across the seam. A cut through its middle would pass over the cleaned centre and
+    reach neither edge (the cutter's radius is 3.5 mm)."""
+    from app.cycle import residual_cuts
+
+    rng = np.random.default_rng(2)
+    upper = _speck(rng, (0.000, 0.006), (0.0035, 0.0056), 200)
+    lower = _speck(rng, (0.000, 0.006), (-0.0056, -0.0035), 200)
+    tip = _speck(rng, (0.0055, 0.0065), (-0.0056, 0.0056), 200)
+    leftover = np.vstack([upper, lower, tip])
+    cuts = residual_cuts(leftover, np.array([1.0, 0.0]), 0.008, lane_m=0.004)
+    assert len(cuts) >= 3
+    assert _reach(cuts, leftover).max() < 0.0025  # every point well inside one cut's reach
+
+
+def test_a_short_piece_after_a_pass_is_cut_as_a_leftover_along_the_seam() -> None:
+    piece = np.zeros((480, 640), np.uint8)
+    piece[222:258, 300:312] = 1  # 3 mm along, 10 mm across: a bulge the pass left, not a seam
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], [Detection(piece, 0.9)], []])
+    planned = []
+    plan = station.plan_cleaning
+    station.plan_cleaning = lambda cut, task: planned.append(cut) or plan(cut, task)
+    record = run(station)
+    assert record.status == "clean" and record.passes == 2
+    assert record.inspections[1].get("residual") is True
+    # the leftover's cuts run along the located seam (base x), not across it
+    for cut in planned[1:]:
+        chord = cut[-1, :2] - cut[0, :2]
+        assert abs(chord[1]) < 1e-9 < abs(chord[0])
+
+
 def test_join_toolpaths_runs_each_cut_with_the_tool_off_between() -> None:
     from app.cycle import join_toolpaths
     from app.planning.planner import plan
