@@ -184,3 +184,55 @@ def evaluate_segmenter(
             write_image(out / "overlays" / name, _overlay(image, union, pred))
         write_json(out / "metrics.json", metrics)
     return metrics
+
+
+def choose_score_threshold(
+    segmenter: Any,
+    dataset: SeamDataset,
+    *,
+    max_negative_fp: float = 0.05,
+    min_iou: float = 0.5,
+) -> dict[str, Any]:
+    """The operating point: the score threshold that finds the most seams while flagging at
+    most ``max_negative_fp`` of the seam-free images (and penalising every false detection on
+    a seam image as much as a missed seam). Run on a tuning set, never the test set.
+
+    Returns ``{"threshold", "found", "seams", "fp_images", "negatives", "false_on_seam_images"}``.
+    """
+    # per image: scores of detections that match a seam, and of those that do not
+    matched: list[float] = []  # best matching detection's score per seam (0 when none)
+    stray: list[tuple[bool, float]] = []  # (image is negative, max score of non-matching)
+    for s in dataset.samples:
+        dets = segmenter.predict(read_image(s.path))
+        gts = [g.astype(bool) for g in s.masks()]
+        used: set[int] = set()
+        for g in gts:
+            best, best_i = 0.0, -1
+            for i, d in enumerate(dets):
+                if _iou(g, d.mask) >= min_iou and d.score > best:
+                    best, best_i = d.score, i
+            matched.append(best)
+            used.add(best_i)
+        others = [d.score for i, d in enumerate(dets) if i not in used]
+        stray.append((len(gts) == 0, max(others, default=0.0)))
+    negatives = sum(1 for neg, _ in stray if neg)
+    candidates = sorted({round(v, 4) for v in matched + [v for _, v in stray] if v > 0})
+    best: dict[str, Any] | None = None
+    for thr in [*candidates, 1.01]:
+        found = sum(1 for v in matched if v >= thr)
+        fp_neg = sum(1 for neg, v in stray if neg and v >= thr)
+        fp_pos = sum(1 for neg, v in stray if not neg and v >= thr)
+        if negatives and fp_neg > max_negative_fp * negatives:
+            continue
+        row = {
+            "threshold": float(thr),
+            "found": found,
+            "seams": len(matched),
+            "fp_images": fp_neg,
+            "negatives": negatives,
+            "false_on_seam_images": fp_pos,
+        }
+        if best is None or found - fp_pos > best["found"] - best["false_on_seam_images"]:
+            best = row
+    assert best is not None  # 1.01 admits nothing, so it always qualifies
+    return best

@@ -100,6 +100,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--val-seed", type=int, default=202)
     parser.add_argument("--test-n", type=int, default=60)
     parser.add_argument("--test-seed", type=int, default=303)
+    parser.add_argument("--tune-n", type=int, default=80, help="images to choose the threshold")
+    parser.add_argument("--tune-seed", type=int, default=404)
     parser.add_argument("--device", default="auto", choices=["auto", "cpu", "cuda"])
     parser.add_argument("--out", type=Path, default=REPO / "runs" / "seam_default")
     parser.add_argument("--no-ship", action="store_true", help="do not replace models/weights")
@@ -111,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     from app.config import load_config
     from app.io_utils import atomic_write, write_json
     from models.seam.data import load_dataset
-    from models.seam.evaluate import evaluate_segmenter
+    from models.seam.evaluate import choose_score_threshold, evaluate_segmenter
     from models.seam.export import export_weights
     from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter
     from models.seam.train import TrainConfig, train
@@ -171,6 +173,13 @@ def main(argv: list[str] | None = None) -> int:
     shipped = args.out / "seam.pt"
     inference = {k: v for k, v in INFERENCE_DEFAULTS.items() if k != "detector_max_side"}
     export_weights(run / "model.pt", shipped, inference=inference)
+    # the operating threshold, chosen on a tuning set of its own (not val, not test)
+    data["tune"] = make_set(root / "tune", args.tune_n, args.tune_seed)
+    choice = choose_score_threshold(
+        SeamSegmenter.load(shipped, device=args.device), load_dataset(data["tune"])
+    )
+    inference["score_threshold"] = choice["threshold"]
+    export_weights(run / "model.pt", shipped, inference=inference)
     seg = SeamSegmenter.load(shipped, device=args.device)
     val_metrics = evaluate_segmenter(seg, load_dataset(data["val"]))
     val_metrics["train"] = train_info
@@ -215,6 +224,7 @@ def main(argv: list[str] | None = None) -> int:
             "stages_on_test": stages,
         },
         "score_threshold": seg.score_threshold,
+        "operating_point": {"set": {"images": args.tune_n, "seed": args.tune_seed}, **choice},
         "wall_minutes_total_this_invocation": round((time.time() - t0) / 60, 1),
         "notes": args.note,
     }

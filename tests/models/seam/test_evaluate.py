@@ -128,3 +128,59 @@ def test_single_threshold_run_agrees_with_slice() -> None:
         ev = coco_eval(gt, res, "segm", iou_thrs=[float(thr)])
         p = ev.eval["precision"][0, :, 0, 0, 2]
         assert summary["at_iou"][thr] == pytest.approx(float(p[p > -1].mean()))
+
+
+class _ScriptedSegmenter:
+    """Returns, per image (in order), the true mask with a given score and/or a stray detection."""
+
+    def __init__(self, plan: dict[str, tuple[float | None, float | None]]) -> None:
+        self.plan = plan
+        self.score_threshold = 0.5
+        self.masks: dict[str, np.ndarray] = {}
+
+    def predict(self, image: np.ndarray) -> list:
+        from models.seam.infer import Detection, mask_box
+
+        key = str(int(image[0, 0, 0]))  # images are tagged by their first pixel
+        true_score, stray_score = self.plan[key]
+        out = []
+        if true_score is not None:
+            m = self.masks[key]
+            out.append(Detection(m, true_score, mask_box(m)))
+        if stray_score is not None:
+            m = np.zeros(image.shape[:2], bool)
+            m[:3, :] = True
+            out.append(Detection(m, stray_score, mask_box(m)))
+        return out
+
+
+def test_score_threshold_keeps_negatives_clean(tmp_path) -> None:
+    """Negatives with stray detections at 0.9 and 0.6 (the 5 % limit admits none of them): the
+    threshold rises above 0.9, which loses the seam found at 0.85 and keeps the others."""
+    import cv2
+
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import choose_score_threshold
+    from tests.models.seam.strips import make_strip_set
+
+    ds = load_dataset(make_strip_set(tmp_path / "set", n=12, seed=5, negatives=0.3))
+    seg = _ScriptedSegmenter({})
+    pos_scores = iter([0.95, 0.85, 0.97, 0.99] * 3)
+    neg_strays = iter([0.9, 0.6] * 6)
+    for k, s in enumerate(ds.samples):
+        img = cv2.imread(str(s.path))
+        img[0, 0, 0] = k  # the scripted segmenter recognises the image by this pixel
+        cv2.imwrite(str(s.path), img)
+        gts = s.masks()
+        if len(gts):
+            seg.masks[str(k)] = gts[0].astype(bool)
+            seg.plan[str(k)] = (next(pos_scores), None)
+        else:
+            seg.plan[str(k)] = (None, next(neg_strays))
+    negatives = [v for v in seg.plan.values() if v[0] is None]
+    positives = [v[0] for v in seg.plan.values() if v[0] is not None]
+    assert any(v[1] == 0.9 for v in negatives) and 0.85 in positives
+    choice = choose_score_threshold(seg, ds)
+    assert choice["negatives"] == len(negatives) and choice["fp_images"] == 0
+    assert 0.9 < choice["threshold"] <= 0.95
+    assert choice["found"] == sum(1 for v in positives if v >= 0.95)
