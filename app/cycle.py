@@ -60,6 +60,11 @@ class CycleSettings:
     min_locate_confidence: float = 0.3
     min_seam_score: float = 0.5
     view_height_m: float = 0.22  # wrist camera above the top face while inspecting
+    # The view must hold the miter and this much past each end (the fin squeezed out past
+    # the outer corner is up to 4 mm, the located corner ~1-2 mm off): a longer miter (wide
+    # profiles) is looked at from higher up rather than cut off by the image border.
+    view_margin_m: float = 0.007
+    view_border_px: float = 8.0
     max_direction_error_rad: float = 0.35  # seam from the wrist vs. from the fixed camera
     max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
     min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
@@ -378,22 +383,41 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["corner"] = corner
         ctx["direction"] = direction / np.linalg.norm(direction)
-        ctx["view_tcp_pose"] = self._view_pose(task, corner, ctx["direction"])
+        ctx["view_tcp_pose"], height = self._view_pose(task, corner, ctx["direction"])
+        record.located["view_height_m"] = round(height, 4)
         return Phase.APPROACH
 
     def _view_pose(
         self, task: CornerTask, corner: NDArray[np.float64], direction: NDArray[np.float64]
-    ) -> NDArray[np.float64]:
+    ) -> tuple[NDArray[np.float64], float]:
         """TCP pose that puts the wrist camera straight above the middle of the miter, with the
-        seam running along the image's x axis."""
+        seam running along the image's x axis, ``view_height_m`` above the top face or higher
+        where the miter and its margins would not fit in the image; and that height (m)."""
+        camera = self.station.wrist_camera.model
         miter = task.profile_width_m * np.sqrt(2.0)
-        target = np.array([*(corner[:2] + direction * miter / 2.0), task.profile_height_m])
-        eye = target + np.array([0.0, 0.0, self.settings.view_height_m])
+        z = task.profile_height_m
+        target = np.array([*(corner[:2] + direction * miter / 2.0), z])
+        margin = self.settings.view_margin_m
+        ends = np.array(
+            [
+                [*(corner[:2] - direction * margin), z],
+                [*(corner[:2] + direction * (miter + margin)), z],
+            ]
+        )
         up = np.array([-direction[1], direction[0], 0.0])  # image "up" perpendicular to the seam
-        base_from_camera = look_at(eye, target, up=up)
-        flange_from_camera = self.station.wrist_camera.model.flange_from_camera
+        border = self.settings.view_border_px
+        height = self.settings.view_height_m
+        for _ in range(40):  # 5 % higher each step: up to 7x the set height
+            base_from_camera = look_at(target + np.array([0.0, 0.0, height]), target, up=up)
+            px = camera.project(transform_points(invert(base_from_camera), ends))
+            inside = (px >= border) & (px <= np.array([camera.width, camera.height]) - 1 - border)
+            if np.all(inside):
+                break
+            height *= 1.05
+        flange_from_camera = camera.flange_from_camera
         base_from_flange = base_from_camera @ invert(flange_from_camera)
-        return matrix_to_pose(base_from_flange @ invert(self.station.tcp_from_flange))
+        pose = matrix_to_pose(base_from_flange @ invert(self.station.tcp_from_flange))
+        return pose, height
 
     def _inspect(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
         from app.vision.seam_path import centerline_from_mask, centerline_to_base

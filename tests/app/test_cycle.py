@@ -317,3 +317,23 @@ def test_a_path_the_planner_refuses_flags_the_corner() -> None:
     record = run(station)
     assert record.status == "flagged" and "cross itself" in record.message
     assert "tool_on" not in station.calls
+
+
+@pytest.mark.parametrize(("width", "higher"), [(0.06, False), (0.12, True)])
+def test_the_wrist_view_holds_the_whole_miter_and_its_margins(width, higher) -> None:
+    """A 120 mm profile's miter (170 mm) and the fin past its outer corner do not fit the
+    wrist image from 0.25 m (178 mm across): the camera looks from higher up instead of
+    leaving the seam's end outside the image, uncut."""
+    from calibration.se3 import invert, pose_to_matrix, transform_points
+
+    station = ScriptedStation([])
+    cycle = CleaningCycle(station, CycleSettings(view_height_m=0.25))
+    task = CornerTask(0, 0, profile_height_m=0.08, profile_width_m=width)
+    corner, d = np.array([0.40, 0.0, 0.08]), np.array([np.cos(0.3), np.sin(0.3)])
+    pose, height = cycle._view_pose(task, corner, d)
+    base_from_camera = pose_to_matrix(pose)  # flange = camera = TCP in the scripted station
+    assert (height > 0.25) is higher and height == pytest.approx(base_from_camera[2, 3] - 0.08)
+    miter = width * np.sqrt(2.0)
+    ends = np.array([[*(corner[:2] + d * s), 0.08] for s in (-0.007, miter + 0.007)])
+    px = WRIST.project(transform_points(invert(base_from_camera), ends))
+    assert np.all(px >= 0) and np.all(px <= [639, 479])
