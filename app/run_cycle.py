@@ -49,6 +49,8 @@ def summarise(corners: list[dict[str, Any]]) -> dict[str, Any]:
         "failed": sum(c["status"] == "failed" for c in corners),
         "no_flash_left": sum(bool(c.get("clean")) for c in corners),
         "max_passes": max(passes) if passes else 0,
+        # how many corners took 0, 1, 2, ... passes (0: not cut)
+        "passes_histogram": {str(k): passes.count(k) for k in sorted(set(passes))},
         "path_rms_error_mm_mean": round(float(np.mean(rms)), 4) if rms else None,
         "path_rms_error_mm_max": round(float(np.max(rms)), 4) if rms else None,
         "seconds_per_corner": round(

@@ -27,6 +27,10 @@ cleaning:
   lead_in_m: 0.006
   lead_out_m: 0.006
   pass_depths_m: [0.0]
+  # The vision centerline's noise (sub-pixel at 0.28 mm/px) sets the planner's smoothing: a
+  # larger value smooths the seam's real waviness away. Waypoints stay this close to it.
+  centerline_noise_m: 0.00005
+  path_tolerance_m: 0.00005
 sim:
   frames: 20
   seed: 7
