@@ -128,6 +128,10 @@ class PathOptions:
     # a long stretch (a partly cleaned seam), and the path should still follow the whole seam
     join_long_gap_px: float = 250.0
     join_angle_deg: float = 25.0  # pieces must line up to within this
+    # one strip (no other sizable blob): the vectorised normal-profile method
+    # (seam_fastpath) instead of the outline pairing; it hands back to the outline method
+    # where it does not apply (a strip that folds back over its end-to-end axis)
+    fast: bool = False
 
 
 @dataclass(frozen=True)
@@ -773,12 +777,19 @@ def centerline_from_mask(
         )
     seams.sort(key=lambda c: c.blob.area_px, reverse=True)
     main_comp = seams[0]
-    main_outline = outline(main_comp.crop, main_comp.origin, size, opts.outline_sigma_px)
     others = sorted(seams[1:] + stubs, key=lambda c: c.blob.area_px, reverse=True)
     joined = [main_comp]
     bridged = None
+    fast = None
+    if opts.fast and not others:
+        from app.vision.seam_fastpath import fast_strip_centerline
+
+        fast = fast_strip_centerline(main_comp, size, opts.spacing_px)
+    main_outline = None
+    if fast is None:
+        main_outline = outline(main_comp.crop, main_comp.origin, size, opts.outline_sigma_px)
     main_first: _FirstEstimate | None = None
-    if others:
+    if others and main_outline is not None:
         # Several blobs: a broken seam, or a seam and clutter. Decide on rough centerlines
         # which continue the largest; measure the result once, bridged.
         main_first = _first_estimate(main_outline, opts)
@@ -818,7 +829,10 @@ def centerline_from_mask(
                 for comp in joined[1:]:
                     ignored.append(comp.blob.summary("in line with the seam, but not joined"))
                 joined = [main_comp]
-    if bridged is None:
+    if fast is not None:
+        line, width = fast
+    elif bridged is None:
+        assert main_outline is not None
         main = strip_centerline(main_outline, opts, first=main_first)
         line, width = main.centerline, main.width
     else:

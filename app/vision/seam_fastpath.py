@@ -1,0 +1,373 @@
+"""A one-strip seam centerline by vectorised normal profiles: the fast path of seam_path.
+
+``seam_path.strip_centerline`` pairs the outline's points across the strip, one refinement
+round after another, with a robust width trend per round: accurate, but ~2,300 numpy calls a
+mask. This module reaches the same centre with a fixed, small number of whole-array steps
+(about 150 numpy/OpenCV calls, none per station), on the blob's bounding-box crop:
+
+1. Ends: the farthest pair of the blob's pixels (convex hull, ``seam_ends.farthest_pair``)
+   gives the strip's axis.
+2. Coarse centerline: the pixels projected on that axis, binned every ``bin_px``; per bin the
+   median of the across-axis coordinate (robust to blobs stuck on one side), from one sort.
+   A bin whose pixels fall into two runs across the axis means the strip folds back over
+   the axis (a U or a hook): the projection cannot describe it, and ``None`` is returned so
+   that the caller uses the outline method.
+3. Refinement, twice: stations every ``station_px`` along the current curve, unit normals
+   from its smoothed tangent; the lightly blurred mask sampled along every normal at
+   ``step_px`` by ONE ``cv2.remap``; per row the first 0.5 crossing outwards on each side
+   from the centre, interpolated linearly (one argmax over a boolean array, no loop per
+   station). The centre is the midpoint of the two edges, except
+   - where the width stands out above its running median (``scipy.ndimage.median_filter``)
+     and the midpoint has moved off its own running median (one side alone widens: a blob
+     of melt stuck to the strip): the centre is taken from the calmer edge, half the width
+     trend in;
+   - where one edge is no edge (the image border cuts the strip there, or no crossing within
+     reach): likewise from the other edge;
+   - where both sides widen alike (squeeze-out fin at a corner) the midpoint stands.
+   Stations whose centre is not on the mask (a break in the strip, a curl the coarse curve
+   cut across) are dropped and their offsets interpolated from their neighbours. The offsets
+   are smoothed by a Gaussian over arc length and the stations moved by them.
+4. Tips: from the last station on the mask, along the end tangent, to the 0.5 crossing.
+
+Why not the outline: the outline (marching squares over the blurred mask) samples the same
+field along the *outline's* normals and then has to pair points of the two sides, which is
+where the per-station Python work went; sampling along the *centerline's* normals gives each
+station both edges at once.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from app.vision.seam_contour import Component
+from app.vision.seam_ends import farthest_pair
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]  # points as u + i v: one numpy call moves both coordinates
+
+
+@dataclass(frozen=True)
+class FastOptions:
+    """Tuning of the profile method (pixels unless named otherwise)."""
+
+    blur_sigma_px: float = 0.7  # the outline's light smoothing (rounds the staircase)
+    bin_px: float = 4.0  # coarse centerline: bin length along the end-to-end axis
+    fold_gap_px: float = 2.5  # a gap this wide across one bin: the strip folds back ...
+    fold_share: float = 0.25  # ... when the smaller run holds this share of a bin's pixels
+    station_px: float = 1.5  # refinement stations along the curve
+    step_px: float = 0.25  # sample step along each normal
+    rounds: int = 2  # refinement rounds (each with new normals from the refined curve)
+    tangent_sigma_px: float = 3.0  # smoothing of the curve before taking its tangent
+    offset_sigma_px: float = 3.0  # Gaussian smoothing of the centre offsets along the curve
+    end_trim: float = 0.6  # widths cut off the ends before they are prolonged again
+    reach: float = 1.0  # profiles reach this many widths (and the margin) to each side
+    reach_margin_px: float = 3.0
+    trend_px: float = 40.0  # running-median window of the width and of the midpoint
+    trend_stride: int = 6  # the running median is taken every this many stations
+    bump_tol_px: float = 0.7  # width excess over its trend that counts as a bump
+    bump_margin_px: float = 0.5  # in a bump, one edge may stand out this much more
+    min_good_share: float = 0.5  # fewer stations with both edges: hand back (None)
+
+
+_DEFAULTS = FastOptions()
+
+
+@lru_cache(maxsize=16)
+def _kernel(sigma: float) -> Array:
+    radius = max(1, int(4.0 * sigma + 0.5))
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    k = np.exp(-0.5 * (x / sigma) ** 2)
+    out: Array = k / k.sum()
+    return out
+
+
+def _smooth(z: NDArray[np.generic], sigma: float) -> NDArray[np.generic]:
+    """Gaussian smoothing of a 1-D real or complex signal, ends repeated (scipy's
+    gaussian_filter1d, mode "nearest", in one convolution: its wrapper costs more than the
+    arithmetic on a few hundred samples)."""
+    k = _kernel(round(float(sigma), 3))
+    r = len(k) // 2
+    padded = np.concatenate((z[:1].repeat(r), z, z[-1:].repeat(r)))
+    out: NDArray[np.generic] = np.convolve(padded, k, "valid")
+    return out
+
+
+def _resample(z: CArray, spacing: float) -> CArray:
+    """Uniform arc-length resampling of a polyline, ends kept."""
+    s = np.empty(len(z))
+    s[0] = 0.0
+    np.cumsum(np.abs(z[1:] - z[:-1]), out=s[1:])
+    n = max(2, int(s[-1] / spacing + 0.5) + 1)
+    out: CArray = np.interp(np.arange(n) * (s[-1] / (n - 1)), s, z)
+    return out
+
+
+def _unit_tangent(z: CArray, sigma: float) -> CArray:
+    """Unit tangents (central differences) of the polyline smoothed over ``sigma`` samples."""
+    zs = _smooth(z, sigma) if sigma > 0 else z
+    t = np.empty_like(zs)
+    t[1:-1] = zs[2:] - zs[:-2]
+    t[0] = zs[1] - zs[0]
+    t[-1] = zs[-1] - zs[-2]
+    out: CArray = t / np.maximum(np.abs(t), 1e-12)
+    return out
+
+
+def _median(values: Array) -> float:
+    a = np.sort(values)
+    n = len(a)
+    return float(a[n // 2]) if n % 2 else float(0.5 * (a[n // 2 - 1] + a[n // 2]))
+
+
+def _field(comp: Component, size: tuple[int, int], sigma: float) -> NDArray[np.float32]:
+    """The blob's crop as float32, blurred; outside the image it is 0. As for the outline:
+    the image edge is replicated for the blur, so a cut strip runs on straight to the edge,
+    and the 0.5 crossing lies on the edge itself."""
+    crop = comp.crop
+    x0, y0 = comp.origin
+    w_img, h_img = size
+    sx0, sy0 = max(x0, 0), max(y0, 0)
+    sx1, sy1 = min(x0 + crop.shape[1], w_img), min(y0 + crop.shape[0], h_img)
+    sub = crop[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0].astype(np.float32)
+    if sigma > 0:
+        sub = cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+    if sub.shape == crop.shape:
+        out: NDArray[np.float32] = sub
+        return out
+    field = np.zeros(crop.shape, np.float32)
+    field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
+    return field
+
+
+def _coarse(pix: Array, o: FastOptions) -> tuple[CArray, float] | None:
+    """Per-bin median across the end-to-end axis; None when the strip folds back over it.
+
+    ``pix``: the blob's pixel centres (N, 2), row by row, as cv2.findNonZero gives them.
+    Returns the coarse curve (complex, crop coordinates) and the bins' median extent across
+    the axis (the strip's width over the cosine of its angle to the axis, plus a pixel)."""
+    n = len(pix)
+    # The farthest pair of the pixels is a pair of their hull's vertices, and the hull of a
+    # pixel set is the hull of each row's two extremes: a few hundred points, not thousands.
+    ys = pix[:, 1]
+    first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
+    ext = np.concatenate(([0], first - 1, first, [n - 1]))
+    i, j, dist = farthest_pair(pix[ext])
+    if dist < 2 * o.bin_px:
+        return None
+    z = pix.view(np.complex128).ravel()
+    a = z[ext[i]]
+    u = (z[ext[j]] - a) / dist
+    w = (z - a) * u.conjugate()  # real: along the axis, imag: across it
+    n_bins = int(dist // o.bin_px) + 1
+    b = (w.real * (1.0 / o.bin_px)).astype(np.int64)  # >= 0: a is an end of the farthest pair
+    np.minimum(b, n_bins - 1, out=b)
+    # one sort orders the pixels by bin, then across: key = bin * big + across in 1/8 px
+    low = w.imag.min()
+    q = ((w.imag - low) * 8.0).astype(np.int64)
+    big = int(q.max()) + 1
+    key = b * big + q
+    key.sort()
+    counts = np.bincount(b, minlength=n_bins)
+    if not counts.all():  # a connected blob covers every bin
+        return None
+    ends = counts.cumsum()
+    starts = ends - counts
+    gaps = key[1:] - key[:-1]
+    gaps[ends[:-1] - 1] = 0  # steps from one bin to the next are not gaps
+    gi = np.flatnonzero(gaps > 8.0 * o.fold_gap_px)
+    if len(gi):
+        # Two runs across one bin: the strip comes back over the axis, unless the smaller
+        # run is only a speck joined to the strip at a corner pixel.
+        bi = key[gi] // big
+        smaller = np.minimum(gi + 1 - starts[bi], ends[bi] - gi - 1)
+        if bool((smaller > o.fold_share * _median(counts.astype(np.float64))).any()):
+            return None
+    base = np.arange(n_bins) * big
+    med = ((key[starts + (counts - 1) // 2] + key[starts + counts // 2]) * 0.5 - base + 0.5) / 8
+    extent = (key[ends - 1] - key[starts]) / 8.0 + 1.0
+    along = (np.arange(n_bins) + 0.5) * o.bin_px
+    along[-1] = 0.5 * ((n_bins - 1) * o.bin_px + dist)  # the last bin is shorter
+    curve: CArray = a + (along + 1j * (med + low)) * u
+    return curve, _median(extent)
+
+
+def _crossings(f: NDArray[np.float32], step: float) -> Array:
+    """Per row of samples running outwards from column 0 (on the mask): the distance to the
+    first 0.5 crossing, interpolated linearly between the samples either side; NaN where
+    there is none (or column 0 is off the mask)."""
+    rows, cols = f.shape
+    j = (f < 0.5).argmax(axis=1)  # first sample off the mask (0: none, or off at the start)
+    jj = np.maximum(j, 1) + np.arange(0, rows * cols, cols)
+    flat = f.ravel()
+    f0, f1 = flat[jj - 1], flat[jj]
+    d: Array = (jj % cols - 1 + (f0 - 0.5) / np.maximum(f0 - f1, 1e-6)) * step
+    d[j == 0] = np.nan
+    return d
+
+
+def _trim(z: CArray, count: float) -> CArray:
+    """``count`` samples off both ends of a polyline that has at least four times as many."""
+    k = int(count)
+    out: CArray = z[k : len(z) - k] if len(z) > 4 * k else z
+    return out
+
+
+def _ends_dir(z: CArray, look: int) -> CArray:
+    """Unit directions out of both ends of a polyline, over ``look`` samples."""
+    k = min(look, len(z) - 1)
+    d = np.array([z[0] - z[k], z[-1] - z[-1 - k]])
+    out: CArray = d / np.maximum(np.abs(d), 1e-12)
+    return out
+
+
+def _refine(
+    curve: CArray,
+    field: NDArray[np.float32],
+    reach: float,
+    o: FastOptions,
+    bounds: tuple[float, float, float, float] | None,
+) -> tuple[CArray, Array] | None:
+    """One round: stations along ``curve`` moved to the middle of the strip.
+
+    Returns the new stations (those off the mask past either end left out) and the widths
+    where both edges were found; None when too few stations have both edges."""
+    h = o.station_px
+    z = _resample(curve, h)
+    n = len(z)
+    normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)  # left normal (v points down)
+    m = int(np.ceil(reach / o.step_px))
+    pos = z[:, None] + normal[:, None] * (np.arange(-m, m + 1) * o.step_px)
+    f = cv2.remap(
+        field,
+        pos.real.astype(np.float32),
+        pos.imag.astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+    )
+    # both sides at once: the half-profiles from the station outwards, stacked
+    d = _crossings(np.concatenate((f[:, m:], f[:, m::-1])), o.step_px)
+    a1, a2 = d[:n], d[n:]  # distance to the edge along +normal, and along -normal
+    if bounds is not None:  # an edge on the image border is the cut, not the strip's edge
+        xmin, ymin, xmax, ymax = bounds
+        p = np.concatenate((z + normal * a1, z - normal * a2))
+        cut = (p.real < xmin) | (p.real > xmax) | (p.imag < ymin) | (p.imag > ymax)
+        d[cut] = np.nan
+    on = np.flatnonzero(f[:, m] >= 0.5)  # stations on the mask
+    if len(on) < 4:
+        return None
+    lo, hi = int(on[0]), int(on[-1]) + 1  # the strip runs from the first to the last
+    z, normal, a1, a2 = z[lo:hi], normal[lo:hi], a1[lo:hi], a2[lo:hi]
+    n = hi - lo
+    width = a1 + a2
+    good = np.flatnonzero(np.isfinite(width))
+    if len(good) < max(4, o.min_good_share * n):
+        return None
+    # Judge bumps in a frame that cannot follow them: the edges' offsets from the stations
+    # smoothed over a few widths (the stations themselves may have been pulled towards a
+    # bump: the coarse median leans into a blob).
+    ref = _smooth(z, max(20.0, 3.0 * _median(width[good])) / h)
+    delta = ((z - ref) * normal.conjugate()).real
+    e1, e2 = a1 + delta, a2 - delta  # outward offsets of the two edges from ``ref``
+    # running medians (window ``trend_px``, every ``trend_stride`` stations) of the width
+    # and of both edges over the stations with both edges: bumps are short, so they do not
+    # move them
+    vals = np.stack((width[good], e1[good], e2[good]))
+    ng = len(good)
+    win = min(max(3, int(o.trend_px / h) | 1), ng - 1 + ng % 2)
+    starts = np.arange(0, ng - win + 1, o.trend_stride)
+    if starts[-1] != ng - win:
+        starts = np.append(starts, ng - win)
+    windows = vals[:, starts[:, None] + np.arange(win)]
+    med = np.partition(windows, win // 2, axis=-1)[..., win // 2]
+    at = good[starts + win // 2].astype(np.float64)
+    idx = np.arange(n, dtype=np.float64)
+    w_trend = np.interp(idx, at, med[0])
+    t1 = np.interp(idx, at, med[1])
+    t2 = np.interp(idx, at, med[2])
+    # Where the strip is wider than its trend, each edge may stand out beyond its own trend
+    # by at most what the other does plus ``bump_margin_px``: a blob stuck on one side is
+    # cut back to that side's trend, while both sides widening alike (the fin at a corner)
+    # keep their midpoint. Where one edge is missing (the cut, no crossing within reach)
+    # the centre is half the width trend in from the other.
+    b1, b2 = e1 - t1, e2 - t2
+    bump = width - w_trend > o.bump_tol_px  # False where width is NaN
+    c1 = np.where(bump, np.minimum(b1, np.maximum(b2, 0.0) + o.bump_margin_px), b1)
+    c2 = np.where(bump, np.minimum(b2, np.maximum(b1, 0.0) + o.bump_margin_px), b2)
+    offset = 0.5 * ((t1 + c1) - (t2 + c2)) - delta  # NaN unless both edges were found
+    f1, f2 = np.isfinite(a1), np.isfinite(a2)
+    # one edge only (the other is the image border, or out of reach): half the width trend
+    # in from it (no station off the mask comes here: its both edges are NaN)
+    offset = np.where(f1 & ~f2, a1 - 0.5 * w_trend, offset)
+    offset = np.where(f2 & ~f1, 0.5 * w_trend - a2, offset)
+    ok = np.flatnonzero(np.isfinite(offset))
+    offset = np.interp(idx, ok.astype(np.float64), offset[ok])  # bridge stations off the mask
+    offset = _smooth(offset, o.offset_sigma_px / h)
+    new: CArray = z + normal * offset
+    return new, width[good]
+
+
+def fast_strip_centerline(
+    comp: Component,
+    image_size: tuple[int, int],
+    spacing_px: float = 1.0,
+    opts: FastOptions | None = None,
+) -> tuple[Array, float] | None:
+    """Centerline (N, 2) in image pixels, tip to tip, ``spacing_px`` apart, and the median
+    width, of one strip-shaped component; None where this method does not apply (the strip
+    folds back over its end-to-end axis, or too little of it has two edges): the caller then
+    uses the outline method."""
+    o = opts or _DEFAULTS
+    field = _field(comp, image_size, o.blur_sigma_px)
+    pix = cv2.findNonZero(comp.crop).reshape(-1, 2).astype(np.float64)
+    coarse = _coarse(pix, o)
+    if coarse is None:
+        return None
+    curve, width = coarse
+    x0, y0 = comp.origin
+    bounds = None
+    if comp.blob.touches_border:
+        w_img, h_img = image_size
+        near = 1.0  # within a pixel of the image edge a crossing is the cut (as the outline)
+        bounds = (
+            near - 0.5 - x0,
+            near - 0.5 - y0,
+            w_img - 0.5 - near - x0,
+            h_img - 0.5 - near - y0,
+        )
+    look = max(1, int(round(6.0 / o.station_px)))
+    for k in range(o.rounds):
+        if k > 0:
+            # The last stations see the end cap, not the sides, and may hook: cut them and
+            # let this round's profiles decide again how far the sides run parallel.
+            curve = _trim(curve, o.end_trim * width / o.station_px)
+        # prolong the ends so that the stations run past the strip's tips
+        grow = (o.end_trim + 0.5) * width + o.reach_margin_px
+        d = _ends_dir(curve, 2 if k == 0 else look)
+        curve = np.concatenate(([curve[0] + d[0] * grow], curve, [curve[-1] + d[1] * grow]))
+        res = _refine(curve, field, o.reach * width + o.reach_margin_px, o, bounds)
+        if res is None:
+            return None
+        curve, widths = res
+        width = _median(widths)
+    # tips: from a little inside the ends (past any hook) straight on to the strip's end
+    curve = _trim(curve, o.end_trim * width / o.station_px)
+    d = _ends_dir(curve, look)
+    m = int(np.ceil((2.0 * width + 6.0) / o.step_px))
+    pos = np.array([curve[0], curve[-1]])[:, None] + d[:, None] * (np.arange(m + 1) * o.step_px)
+    f = cv2.remap(
+        field,
+        pos.real.astype(np.float32),
+        pos.imag.astype(np.float32),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+    )
+    reach = np.nan_to_num(_crossings(f, o.step_px))
+    tips = np.array([curve[0], curve[-1]]) + d * reach
+    line = _resample(np.concatenate(([tips[0]], curve, [tips[1]])), spacing_px) + (x0 + 1j * y0)
+    out: Array = line.view(np.float64).reshape(-1, 2)
+    return out, width
