@@ -59,8 +59,8 @@ class FastOptions:
     bin_px: float = 4.0  # coarse centerline: bin length along the end-to-end axis
     fold_gap_px: float = 2.5  # a gap this wide across one bin: the strip folds back ...
     fold_share: float = 0.25  # ... when the smaller run holds this share of a bin's pixels
-    station_px: float = 1.5  # refinement stations along the curve
-    step_px: float = 0.25  # sample step along each normal
+    station_px: float = 2.0  # refinement stations along the curve
+    step_px: float = 0.5  # sample step along each normal (0.25: the same figures)
     rounds: int = 2  # refinement rounds (each with new normals from the refined curve)
     tangent_sigma_px: float = 3.0  # smoothing of the curve before taking its tangent
     offset_sigma_px: float = 3.0  # Gaussian smoothing of the centre offsets along the curve
@@ -71,6 +71,7 @@ class FastOptions:
     trend_stride: int = 6  # the running median is taken every this many stations
     bump_tol_px: float = 0.7  # width excess over its trend that counts as a bump
     bump_margin_px: float = 0.5  # in a bump, one edge may stand out this much more
+    min_width_share: float = 0.5  # narrower than this share of the trend: a thread, dropped
     min_good_share: float = 0.5  # fewer stations with both edges: hand back (None)
 
 
@@ -196,6 +197,21 @@ def _coarse(pix: Array, o: FastOptions) -> tuple[CArray, float] | None:
     return curve, _median(extent)
 
 
+def _sample(
+    field: NDArray[np.float32], z: CArray, direction: CArray, steps: NDArray[np.float32]
+) -> NDArray[np.float32]:
+    """The field at ``z[i] + direction[i] * steps[j]`` (bilinear, 0 outside): one remap for
+    all rows. The maps are built in float32, what remap takes."""
+    zx, zy = z.real.astype(np.float32), z.imag.astype(np.float32)
+    dx, dy = direction.real.astype(np.float32), direction.imag.astype(np.float32)
+    map_x = zx[:, None] + dx[:, None] * steps
+    map_y = zy[:, None] + dy[:, None] * steps
+    out: NDArray[np.float32] = cv2.remap(
+        field, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+    )
+    return out
+
+
 def _crossings(f: NDArray[np.float32], step: float) -> Array:
     """Per row of samples running outwards from column 0 (on the mask): the distance to the
     first 0.5 crossing, interpolated linearly between the samples either side; NaN where
@@ -241,14 +257,7 @@ def _refine(
     n = len(z)
     normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)  # left normal (v points down)
     m = int(np.ceil(reach / o.step_px))
-    pos = z[:, None] + normal[:, None] * (np.arange(-m, m + 1) * o.step_px)
-    f = cv2.remap(
-        field,
-        pos.real.astype(np.float32),
-        pos.imag.astype(np.float32),
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
-    )
+    f = _sample(field, z, normal, np.arange(-m, m + 1, dtype=np.float32) * np.float32(o.step_px))
     # both sides at once: the half-profiles from the station outwards, stacked
     d = _crossings(np.concatenate((f[:, m:], f[:, m::-1])), o.step_px)
     a1, a2 = d[:n], d[n:]  # distance to the edge along +normal, and along -normal
@@ -304,10 +313,18 @@ def _refine(
     # in from it (no station off the mask comes here: its both edges are NaN)
     offset = np.where(f1 & ~f2, a1 - 0.5 * w_trend, offset)
     offset = np.where(f2 & ~f1, 0.5 * w_trend - a2, offset)
+    # A station far narrower than the trend lies on a thread across a break, not on the
+    # strip: dropped, like the stations off the mask.
+    offset[width < o.min_width_share * w_trend] = np.nan
     ok = np.flatnonzero(np.isfinite(offset))
-    offset = np.interp(idx, ok.astype(np.float64), offset[ok])  # bridge stations off the mask
+    if len(ok) < 4:
+        return None
+    at_ok = ok.astype(np.float64)
+    offset = np.interp(idx, at_ok, offset[ok])
     offset = _smooth(offset, o.offset_sigma_px / h)
     new: CArray = z + normal * offset
+    if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
+        new = np.interp(idx, at_ok, new[ok])
     return new, width[good]
 
 
@@ -358,13 +375,8 @@ def fast_strip_centerline(
     curve = _trim(curve, o.end_trim * width / o.station_px)
     d = _ends_dir(curve, look)
     m = int(np.ceil((2.0 * width + 6.0) / o.step_px))
-    pos = np.array([curve[0], curve[-1]])[:, None] + d[:, None] * (np.arange(m + 1) * o.step_px)
-    f = cv2.remap(
-        field,
-        pos.real.astype(np.float32),
-        pos.imag.astype(np.float32),
-        cv2.INTER_LINEAR,
-        borderMode=cv2.BORDER_CONSTANT,
+    f = _sample(
+        field, curve[[0, -1]], d, np.arange(m + 1, dtype=np.float32) * np.float32(o.step_px)
     )
     reach = np.nan_to_num(_crossings(f, o.step_px))
     tips = np.array([curve[0], curve[-1]]) + d * reach

@@ -286,6 +286,26 @@ def straight_seam(
     return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params={"width": width})
 
 
+def arc_seam(
+    center: tuple[float, float],
+    radius: float,
+    angles: tuple[float, float],
+    width: float,
+    size: tuple[int, int] = (640, 480),
+    supersample: int = 6,
+) -> SynthSeam:
+    """A strip along a circular arc (angles in rad, tips at their ends) of constant width."""
+    a0, a1 = angles
+    length = abs(a1 - a0) * radius
+    x = np.arange(0.0, length + 0.125, 0.25)
+    ang = a0 + np.sign(a1 - a0) * x / radius
+    points = np.asarray(center, float) + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    w = _taper(x, length, np.full(len(x), float(width)))
+    mask = render_strip(size, points, w, supersample=supersample)
+    truth, truth_w = _clip_to_image(points, w, size)
+    return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params={"width": width})
+
+
 def centerline_errors(path_px: Array, truth_px: Array, middle: float = 0.9) -> dict[str, float]:
     """Distances of the truth's middle ``middle`` fraction (by arc length) to the path.
 

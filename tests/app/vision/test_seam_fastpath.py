@@ -1,0 +1,136 @@
+"""The vectorised normal-profile centerline (seam_fastpath) on strips with exact centerlines."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from app.vision.seam_contour import Component, binarize, components
+from app.vision.seam_fastpath import fast_strip_centerline
+from app.vision.seam_path import PathOptions, centerline_from_mask
+from app.vision.seam_synth import arc_seam, centerline_errors, random_seam, straight_seam
+
+SIZE = (640, 480)
+
+
+def _main(mask: np.ndarray) -> Component:
+    return max(components(binarize(mask)), key=lambda c: c.blob.area_px)
+
+
+def _fast(mask: np.ndarray) -> np.ndarray:
+    res = fast_strip_centerline(_main(mask), SIZE)
+    assert res is not None, "the profile method handed back a plain strip"
+    return res[0]
+
+
+def _assert_close(line: np.ndarray, truth: np.ndarray) -> None:
+    """On average within 0.3 px of the truth and nowhere more than 0.45 px over its middle
+    80 %; over the middle 90 % (the issue's score, which reaches into the tapered tips)
+    within 0.6 px. (A binary mask cannot hold better than that everywhere: a strip along the
+    pixel rows moved by 0.25 px renders the same rows.)"""
+    inner = centerline_errors(line, truth, middle=0.8)
+    assert inner["max"] < 0.45 and inner["mean"] < 0.3, inner
+    outer = centerline_errors(line, truth)
+    assert outer["max"] < 0.6, outer
+
+
+@settings(max_examples=12, deadline=None)
+@given(
+    st.floats(0.0, 2 * np.pi),
+    st.floats(150.0, 380.0),
+    st.floats(7.0, 20.0),
+    st.floats(-0.5, 0.5),
+    st.floats(-0.5, 0.5),
+)
+def test_straight_strip_any_angle_within_0_3_px(
+    angle: float, length: float, width: float, du: float, dv: float
+) -> None:
+    c = np.array([320.0 + du, 240.0 + dv])
+    d = 0.5 * length * np.array([np.cos(angle), np.sin(angle)])
+    s = straight_seam(tuple(c - d), tuple(c + d), width)
+    line = _fast(s.mask)
+    _assert_close(line, s.centerline_px)
+
+
+@settings(max_examples=10, deadline=None)
+@given(st.floats(0.0, 2 * np.pi), st.floats(250.0, 600.0), st.floats(7.0, 20.0))
+def test_gently_curved_strip_within_0_3_px(start: float, radius: float, width: float) -> None:
+    """An arc of 200 px on a radius of 250-600 px (the seams' bow), any direction."""
+    centre = np.array([320.0, 240.0]) - radius * np.array(
+        [np.cos(start + 0.5 * 200 / radius), np.sin(start + 0.5 * 200 / radius)]
+    )
+    s = arc_seam(tuple(centre), radius, (start, start + 200.0 / radius), width)
+    _assert_close(_fast(s.mask), s.centerline_px)
+
+
+@pytest.mark.parametrize("side", [1.0, -1.0])
+@pytest.mark.parametrize("radius", [4, 7])
+def test_one_sided_blob_does_not_pull_the_centre(side: float, radius: int) -> None:
+    """A lump stuck to one side (up to 7 px proud of a 12 px strip) moves the centre < 1 px."""
+    s = straight_seam((100.0, 150.0), (520.0, 300.0), 12.0)
+    mask = s.mask.copy()
+    t = np.array([420.0, 150.0]) / np.hypot(420.0, 150.0)
+    n = np.array([-t[1], t[0]])
+    at = np.array([310.0, 225.0]) + side * n * (6.0 + radius - 2)
+    cv2.circle(mask, (int(round(at[0])), int(round(at[1]))), radius, 255, -1)
+    err = centerline_errors(_fast(mask), s.centerline_px)
+    assert err["max"] < 1.0, err
+
+
+def test_symmetric_widening_keeps_the_middle() -> None:
+    """Both sides widen alike (a fin): the centre stays on the middle."""
+    s = straight_seam((100.0, 240.0), (540.0, 240.0), 10.0)
+    mask = s.mask.copy()
+    mask[232:249, 300:330] = 255  # 16 px wide over 30 px, centred on v = 240
+    err = centerline_errors(_fast(mask), s.centerline_px)
+    assert err["max"] < 0.5, err
+
+
+def test_break_inside_one_blob_is_bridged() -> None:
+    """A break the full width of the strip but for a 1 px thread along one edge: one blob,
+    the stations in the gap are off the mask, and the line is bridged across it."""
+    s = straight_seam((80.0, 200.0), (560.0, 200.0), 12.0)
+    mask = s.mask.copy()
+    rows = np.flatnonzero(mask[:, 320])
+    mask[rows[0] : rows[-1], 300:316] = 0  # the last row stays: the thread
+    assert len([c for c in components(binarize(mask)) if c.blob.area_px >= 60]) == 1
+    err = centerline_errors(_fast(mask), s.centerline_px)
+    assert err["max"] < 1.0, err
+
+
+def test_break_between_pieces_is_bridged_by_the_outline_method() -> None:
+    """Separate pieces: the fast option hands the mask to the joining outline method."""
+    s = random_seam(
+        np.random.default_rng(3), squeeze_out=False, breaks=True, blobs=0, cut_by_border=False
+    )
+    seam = centerline_from_mask(s.mask, options=PathOptions(fast=True))
+    assert seam.pieces == 2
+    assert centerline_errors(seam.centerline_px, s.centerline_px)["max"] < 2.0
+
+
+def test_strip_folding_back_is_handed_back() -> None:
+    """A U-shaped strip folds back over its end-to-end axis: None, and with the fast option
+    the mask gets the outline method's path."""
+    s = arc_seam((320.0, 240.0), 120.0, (0.2, 0.2 + 1.3 * np.pi), 12.0)
+    assert fast_strip_centerline(_main(s.mask), SIZE) is None
+    fast = centerline_from_mask(s.mask, options=PathOptions(fast=True))
+    slow = centerline_from_mask(s.mask, options=PathOptions(fast=False))
+    np.testing.assert_array_equal(fast.centerline_px, slow.centerline_px)
+
+
+def test_cut_by_the_border_ends_at_the_edge() -> None:
+    s = straight_seam((300.0, 240.0), (700.0, 300.0), 10.0)
+    line = _fast(s.mask)
+    assert line[:, 0].max() == pytest.approx(639.5, abs=0.6)
+    assert centerline_errors(line, s.centerline_px)["max"] < 0.5
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_random_seams_accuracy_with_the_fast_option(seed: int) -> None:
+    s = random_seam(np.random.default_rng(1000 + seed))
+    seam = centerline_from_mask(s.mask, options=PathOptions(fast=True))
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["mean"] < 0.3 and err["p95"] < 1.2 and err["max"] < 2.0, err
