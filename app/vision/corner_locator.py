@@ -77,9 +77,20 @@ MAX_LINES = 48  # Hough lines kept ...
 PER_DIRECTION = 10  # ... at most this many within any 6° of direction
 MAX_HYPOTHESES = 30  # candidates kept after the vectorised first cut ...
 MAX_SCORED = 12  # ... of which this many get the expensive terms
-MAX_REFINE = 3  # hypotheses tried at full resolution before giving up
+MAX_REFINE = 5  # hypotheses tried at full resolution before giving up
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
+RIVAL_MARGIN = 0.5  # a runner-up this far below the best does not lower the confidence
+MAX_RIVALS = 2  # close runners-up refined to see whether they are corners at all
+STEP_SEARCH_PX = 24.0  # the top-face step is searched this far either side of the coarse edge
+# the top face must differ from what lies outside its edge by this much (grey levels, BGR
+# distance of median profiles: their noise is a fraction of a level); anthracite on a grey
+# table is ~10
+MIN_STEP = 8.0
+GROOVE_MAX_M = 0.0025  # decorative grooves on the top face are at most this wide
+WALL_BAND_MAX_M = 0.02  # widest wall band seen beside an edge (~D*Z/C_z at the view's edge)
+MEMBER_GAIN = 1.5  # the members' top faces may differ in brightness up to this factor ...
+HUE_TOL = 6.0  # ... when their colours agree to this (+ 4 %) after the gain (grey levels)
 MAX_OFF_COLOUR = 0.0035  # in the top face's first 55 mm, no other colour wider than a groove
 # weights of the hypothesis score terms (edge supports are in [0, 1])
 INNER_W = 0.8
@@ -355,6 +366,30 @@ def _strip_median(
     return out
 
 
+def _gain_residual(a: Array, b: Array) -> float | None:
+    """|a - g·b| for the best gain g in [1/MEMBER_GAIN, MEMBER_GAIN] when that leaves only a
+    few grey levels (HUE_TOL + 4 %): the same hue under other lighting; else None."""
+    bb = float(b @ b)
+    if bb < 1e-9:
+        return None
+    g = float(np.clip(a @ b / bb, 1.0 / MEMBER_GAIN, MEMBER_GAIN))
+    residual = float(np.linalg.norm(a - g * b))
+    return residual if residual <= HUE_TOL + 0.04 * float(np.sqrt(bb)) else None
+
+
+def _colour_difference(a: Array, b: Array) -> float:
+    """How differently two top-face colours (BGR) look, allowing for lighting.
+
+    The two members of one frame are one material, but their top faces can differ in
+    brightness by tens of per cent (specular gloss, grain direction, light falloff over
+    their lengths): for the same hue up to a gain the residual counts, otherwise the plain
+    distance (a shadowed table or another material beside a "member" differs in hue).
+    """
+    plain = float(np.linalg.norm(a - b))
+    residual = _gain_residual(a, b)
+    return plain if residual is None else min(residual, plain)
+
+
 def _score_material(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
     """The strips just inside both outer edges must be top-face material (like the middle
     of the band, and like each other); the strips just outside must differ (a real step, not
@@ -378,7 +413,9 @@ def _score_material(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
         return float(np.linalg.norm(a - b))
 
     scale = max(0.5 * (dist(r1, o1) + dist(r2, o2)), 8.0)
-    hyp.material = float(min((dist(i1, r1) + dist(i2, r2) + dist(r1, r2)) / scale, 2.0))
+    # the two members may be lit differently (gloss, grain direction): compare up to a gain
+    across = _colour_difference(r1, r2)
+    hyp.material = float(min((dist(i1, r1) + dist(i2, r2) + across) / scale, 2.0))
     hyp.step = float(min(min(dist(i1, o1), dist(i2, o2)) / (4.0 * grad.noise + 6.0), 1.0))
 
 
@@ -481,8 +518,12 @@ def _inner_from_lines(
     parallel to the outer edge at a profile width inside it, supported from the inner vertex
     on; both members must agree on the width (bins of 2 px). Returns (support, width px).
     With ``side`` = -1 the same search runs outside the edges: a real outer corner has no
-    profile-wide band of parallel edges outside it, the inner vertex of a frame does."""
-    nb = int(np.ceil((WIDTH_RANGE_M[1] - WIDTH_RANGE_M[0]) / px / 2.0))
+    profile-wide band of parallel edges outside it, the inner vertex of a frame does. Seen
+    at the bottoms of the inner walls that face the camera (the opening's table corner), the
+    outer edges lie up to a wall band further out: outside, widths reach WALL_BAND_MAX_M more.
+    """
+    w_hi = WIDTH_RANGE_M[1] + (WALL_BAND_MAX_M if side < 0 else 0.0)
+    nb = int(np.ceil((w_hi - WIDTH_RANGE_M[0]) / px / 2.0))
     w_lo = WIDTH_RANGE_M[0] / px
     gap = VERTEX_GAP_M / px
     per_member = []
@@ -729,8 +770,13 @@ def _cross_profiles(
 
 
 def _choose_step(
-    profile: Array, offsets: Array, ref: Array, band_px: float
-) -> tuple[float, Array, bool]:
+    profile: Array,
+    offsets: Array,
+    ref: Array,
+    band_px: float,
+    groove_px: float = 0.0,
+    search_px: float = STEP_SEARCH_PX,
+) -> tuple[float, Array, bool, float]:
     """Pick the top-face edge among the intensity steps of the median cross-profile.
 
     Steps are local maxima of the colour derivative. The top edge is the outermost step
@@ -738,17 +784,25 @@ def _choose_step(
     bottom, a shadow edge or a table line outside it has wall, shadow or table inside.
     When a wall band of ``band_px`` is predicted, a matching step that far inside the
     chosen one is the real top edge (the chosen one was the wall bottom).
-    Returns (offset px, outside colour, matched).
+    A groove is a thin line in the top face: its outer flank has a dark line outside, but
+    past ``groove_px`` (the widest groove, blur included) the top face's colour returns; an
+    outer edge has table, wall or shadow there. Steps are searched within ``search_px`` of
+    the coarse edge; ``offsets`` may reach further, for the colours beyond them.
+    Returns (offset px, outside colour, matched, the lowest offset at which the step may be
+    located: the middle of the wall band when the top edge was found inside a wall bottom,
+    whose stronger step must not capture the weak one's sub-pixel search).
     """
     step = offsets[1] - offsets[0]
     d = np.linalg.norm(profile[2:] - profile[:-2], axis=1) / (2 * step)
     pos = offsets[1:-1]
+    d = np.where(np.abs(pos) <= search_px, d, 0.0)
     peak = (d >= np.roll(d, 1)) & (d >= np.roll(d, -1))
     peak[[0, -1]] = False
+    peak &= np.abs(pos) < search_px
     floor = max(0.28 * float(d.max()), 1.0)  # ramps (soft shadows, vignetting) make weak maxima
     cand = np.flatnonzero(peak & (d > floor))
     if cand.size == 0:
-        return 0.0, profile[0], False
+        return 0.0, profile[0], False, -np.inf
     # one blurred edge can show two maxima; keep the strongest within 3 px
     order = cand[np.argsort(-d[cand])]
     kept: list[int] = []
@@ -768,27 +822,56 @@ def _choose_step(
         inside = colour(p + 2.0, p + 5.0)
         outside = colour(p - 5.0, p - 2.0)
         contrast = float(np.linalg.norm(ref - outside))
-        ok = contrast > 12.0 and float(np.linalg.norm(inside - ref)) < 0.35 * contrast
+        ok = contrast > MIN_STEP and float(np.linalg.norm(inside - ref)) < 0.35 * contrast
+        # the step itself must rise towards the top face's colour (a table-to-shadow step
+        # just outside a narrow wall has top-face colour a few px inside it too)
+        rise = colour(p + 0.5, p + 1.5) - colour(p - 1.5, p - 0.5)
+        ok = ok and float(rise @ (ref - outside)) > 0.0
+        if ok and groove_px > 0.0:
+            # the top face again past the dark line: near its colour (against the dip's
+            # depth) and of its hue (a penumbra on the table can be as bright, not as red) ...
+            far = colour(p - groove_px - 4.0, p - groove_px)
+            near_ref = float(np.linalg.norm(far - ref)) < 0.35 * contrast
+            groove = near_ref and _gain_residual(far, ref) is not None
+            # ... unless the line is as wide as the wall predicted there (a wall band, and a
+            # table of nearly the top face's colour beyond it)
+            if groove and band_px >= 2.0:
+                out = np.flatnonzero(
+                    peak & (d > floor) & (pos < p - 1.0) & (pos > p - groove_px - 4.0)
+                )
+                width = p - float(pos[out[-1]]) if out.size else np.inf
+                groove = abs(width - band_px) > max(1.5, 0.35 * band_px)
+            ok = not groove
         if ok:
             matched.append((p, outside))
     if not matched:
         j = cand[np.argmin(np.abs(pos[cand]))]
         p = float(pos[j])
-        return p, colour(p - 5.0, p - 2.0), False
+        return p, colour(p - 5.0, p - 2.0), False, -np.inf
     p, outside = matched[0]  # outermost
     if band_px > 4.0:
         # a visible wall: its top edge lies band_px inside its bottom, often as a weak step
         # (wall and top face of one foil differ only by shading)
         tol = max(1.5, 0.35 * band_px)
-        near = np.flatnonzero(peak & (np.abs(pos - (p + band_px)) < tol) & (d > 2.0))
+        # a step above the profile's own texture (wood grain and noise make many tiny maxima)
+        texture = max(2.0, 2.0 * float(np.median(d)))
+        near = np.flatnonzero(peak & (np.abs(pos - (p + band_px)) < tol) & (d > texture))
         if near.size:
-            q = float(pos[near[np.argmax(d[near])]])
+            j = int(near[np.argmax(d[near])])
+            q = float(pos[j])
+            # two steps, not one step's ramp (a bevel, blur): between them the colour is
+            # flat, its derivative well below the second step's
+            between = (pos > p + 1.5) & (pos < q - 1.5)
+            flat = bool(np.any(between)) and float(d[between].min()) < 0.5 * float(d[j])
             inside = colour(q + 2.0, q + 5.0)
-            wall = colour(q - min(5.0, band_px - 1.5), q - 1.5)
+            # the wall fills the band between the two steps: its median colour there, clear
+            # of the ramp of the step at p (else a strong top-face step blurred over 2-3 px
+            # passes for a wall band, and a groove's dip just outside q for a wall)
+            wall = colour(p + 2.0, q - 1.5) if q - p >= 4.0 else ref
             contrast = float(np.linalg.norm(ref - wall))
-            if contrast > 8.0 and float(np.linalg.norm(inside - ref)) < 0.5 * contrast:
-                return q, wall, True
-    return p, outside, True
+            if flat and contrast > 8.0 and float(np.linalg.norm(inside - ref)) < 0.5 * contrast:
+                return q, wall, True, 0.5 * (p + q)
+    return p, outside, True, -np.inf
 
 
 def _refine_edge(
@@ -835,13 +918,15 @@ def _refine_edge(
     if len(uv) < 10:
         return None
     band_px = float(np.median(band_m * 1e3 * scale))
-    offsets = np.arange(-24.0, 24.0 + 1e-9, 0.5)
+    groove_px = GROOVE_MAX_M * 1e3 * float(np.median(scale)) + 2.0
+    reach = STEP_SEARCH_PX + groove_px + 5.0
+    offsets = np.arange(-reach, reach + 1e-9, 0.5)
     prof = np.median(_cross_profiles(bgr_f, uv, nrm, offsets), axis=0).astype(np.float64)
     # top-face colour: a band around 0.25-0.45 of the width inside (a groove is narrower)
     ref_off = np.arange(-0.1 * width_m, 0.1 * width_m + 1e-9, 0.02 * width_m) * 1e3
     ref_s = _cross_profiles(bgr_f, uv_mid, nrm, ref_off * float(np.median(scale))).reshape(-1, 3)
     ref = np.median(ref_s, axis=0).astype(np.float64)
-    shift, outside, matched = _choose_step(prof, offsets, ref, band_px)
+    shift, outside, matched, floor = _choose_step(prof, offsets, ref, band_px, groove_px)
     contrast = float(np.linalg.norm(ref - outside))
     # The top face is one colour from the edge inward (grooves are a few mm at most): a wall
     # band or a shadow inside the chosen step means the step was not the top face's edge.
@@ -861,7 +946,7 @@ def _refine_edge(
         return None
     cdir = cdir / np.linalg.norm(cdir)
     chan, origin = _edge_channel(bgr, uv, cdir, margin=30)
-    lo, hi = shift - 2.5, shift + 2.5
+    lo, hi = max(shift - 2.5, floor), shift + 2.5
     line = None
     for _ in range(2):
         edge, _, _ = subpixel_edges_along_normals(
@@ -907,13 +992,13 @@ def _refine_hypothesis(
     for d_b, n_b, length in ((d1_b, d2_b, h.len1 * px), (d2_b, d1_b, h.len2 * px)):
         band = max(float((nadir - v_b) @ (-n_b)), 0.0) * k
         fit = _refine_edge(bgr, bgr_f, camera, view, v_b, d_b, n_b, length, h.width_px * px, band)
-        if fit is None:
+        if fit is None or not fit.matched:  # not a top-face edge: no need to fit the other
             return None
         fits.append(fit)
     if max(fits[0].off_colour, fits[1].off_colour) > MAX_OFF_COLOUR:
         return None
     # one top face: both members must show the same colour beside their edges
-    differ = float(np.linalg.norm(fits[0].top_colour - fits[1].top_colour))
+    differ = _colour_difference(fits[0].top_colour, fits[1].top_colour)
     if differ > max(0.5 * max(fits[0].contrast, fits[1].contrast), 15.0):
         return None
     v_und = intersect(fits[0].line, fits[1].line)
@@ -932,6 +1017,45 @@ def _refine_hypothesis(
         d /= np.linalg.norm(d)
         dirs.append(d if d @ d_guess > 0 else -d)
     return _Refined(fits, corner_px, corner_base, dirs)
+
+
+def _runner_up_margin(
+    bgr: NDArray[np.uint8],
+    bgr_f: NDArray[np.float32],
+    camera: CameraModel,
+    view: TopView,
+    hyps: list[_Hypothesis],
+    best: _Hypothesis,
+    refined: _Refined,
+    plane_z: float,
+) -> float:
+    """Score margin of ``best`` over the best competing corner elsewhere (> 10 mm away).
+
+    A close runner-up counts only if it is a corner too: refined at full resolution, both of
+    its edges must be top-face edges and its corner must lie elsewhere. One that fails (a
+    groove, a wall bottom, a shadow: the checks that dropped hypotheses before ``best``) or
+    that refines onto the same corner (a coarse line a few px off the same edge) is no
+    alternative. At most MAX_RIVALS close runners-up are refined (the time budget)."""
+    px = view.res
+    later = [
+        h
+        for h in hyps
+        if h is not best
+        and h.score <= best.score
+        and np.linalg.norm(h.vertex - best.vertex) * px > 0.010
+    ]
+    checked = 0
+    for h in later:
+        margin = best.score - h.score
+        if margin >= RIVAL_MARGIN or checked >= MAX_RIVALS or h.score < 0.8:
+            return margin
+        checked += 1
+        other = _refine_hypothesis(bgr, bgr_f, camera, view, h, plane_z)
+        if other is None or not (other.fits[0].matched and other.fits[1].matched):
+            continue
+        if np.linalg.norm(other.corner_base[:2] - refined.corner_base[:2]) > 0.010:
+            return margin
+    return best.score - (later[checked].score if len(later) > checked else 0.0)
 
 
 def locate_corner(
@@ -971,9 +1095,7 @@ def locate_corner(
     if refined is None:
         raise NothingFoundError("no corner whose two edges are both found at full resolution")
     best = tried[-1]
-    later = [h for h in hyps if h.score <= best.score and h is not best]
-    runner = next((h for h in later if np.linalg.norm(h.vertex - best.vertex) * px > 0.010), None)
-    margin = best.score - (runner.score if runner is not None else 0.0)
+    margin = _runner_up_margin(bgr, bgr_f, camera, view, hyps, best, refined, plane_z)
     fits, corner_px, corner_base, dirs = (
         refined.fits,
         refined.corner_px,
