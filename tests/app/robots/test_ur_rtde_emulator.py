@@ -206,7 +206,10 @@ def test_stop_during_a_path_ends_the_motion(robot: URRTDERobot, emulator: Any) -
     assert not th.is_alive()
     assert errors and isinstance(errors[0], ControlScriptError), errors
     snap = emulator.snapshot()
-    assert all(t <= t_stop + 0.05 for t, _ in snap["motion"])
+    # no motion after the stop took effect: allow the emulator one scheduling slice (on a
+    # loaded 2-core machine a step already under way lands up to ~0.1 s late), far inside the
+    # 1 s the station promises
+    assert all(t <= t_stop + 0.2 for t, _ in snap["motion"])
 
 
 def test_script_that_never_starts_is_a_clear_error_within_6s(emulator: Any) -> None:
