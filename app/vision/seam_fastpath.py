@@ -241,6 +241,23 @@ def _ends_dir(z: CArray, look: int) -> CArray:
     return out
 
 
+def _running_median(
+    vals: Array, good: NDArray[np.intp], idx: Array, window: float, stride: int
+) -> Array:
+    """Running medians of the rows of ``vals`` (samples at stations ``good``) over
+    ``window`` samples, taken every ``stride`` samples and interpolated to stations ``idx``."""
+    ng = len(good)
+    win = min(max(3, int(window) | 1), ng - 1 + ng % 2)
+    starts = np.arange(0, ng - win + 1, stride)
+    if starts[-1] != ng - win:
+        starts = np.append(starts, ng - win)
+    windows = vals[:, starts[:, None] + np.arange(win)]
+    med = np.partition(windows, win // 2, axis=-1)[..., win // 2]
+    at = good[starts + win // 2].astype(np.float64)
+    out: Array = np.stack([np.interp(idx, at, row) for row in med])
+    return out
+
+
 def _refine(
     curve: CArray,
     field: NDArray[np.float32],
@@ -274,7 +291,8 @@ def _refine(
     n = hi - lo
     width = a1 + a2
     good = np.flatnonzero(np.isfinite(width))
-    if len(good) < max(4, o.min_good_share * n):
+    # (relative to the stations on the mask: a break between pieces has none)
+    if len(good) < max(4, o.min_good_share * np.count_nonzero(f[lo:hi, m] >= 0.5)):
         return None
     # Judge bumps in a frame that cannot follow them: the edges' offsets from the stations
     # smoothed over a few widths (the stations themselves may have been pulled towards a
@@ -286,18 +304,9 @@ def _refine(
     # and of both edges over the stations with both edges: bumps are short, so they do not
     # move them
     vals = np.stack((width[good], e1[good], e2[good]))
-    ng = len(good)
-    win = min(max(3, int(o.trend_px / h) | 1), ng - 1 + ng % 2)
-    starts = np.arange(0, ng - win + 1, o.trend_stride)
-    if starts[-1] != ng - win:
-        starts = np.append(starts, ng - win)
-    windows = vals[:, starts[:, None] + np.arange(win)]
-    med = np.partition(windows, win // 2, axis=-1)[..., win // 2]
-    at = good[starts + win // 2].astype(np.float64)
     idx = np.arange(n, dtype=np.float64)
-    w_trend = np.interp(idx, at, med[0])
-    t1 = np.interp(idx, at, med[1])
-    t2 = np.interp(idx, at, med[2])
+    trend = _running_median(vals, good, idx, o.trend_px / h, o.trend_stride)
+    w_trend, t1, t2 = trend
     # Where the strip is wider than its trend, each edge may stand out beyond its own trend
     # by at most what the other does plus ``bump_margin_px``: a blob stuck on one side is
     # cut back to that side's trend, while both sides widening alike (the fin at a corner)

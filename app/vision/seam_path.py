@@ -128,10 +128,10 @@ class PathOptions:
     # a long stretch (a partly cleaned seam), and the path should still follow the whole seam
     join_long_gap_px: float = 250.0
     join_angle_deg: float = 25.0  # pieces must line up to within this
-    # one strip (no other sizable blob): the vectorised normal-profile method
-    # (seam_fastpath) instead of the outline pairing; it hands back to the outline method
-    # where it does not apply (a strip that folds back over its end-to-end axis)
-    fast: bool = False
+    # the vectorised normal-profile method (seam_fastpath) instead of the outline pairing:
+    # more accurate on real masks and about twice as fast; it hands back to the outline
+    # method where it does not apply (a strip that folds back over its end-to-end axis)
+    fast: bool = True
 
 
 @dataclass(frozen=True)
