@@ -84,9 +84,10 @@ RIVAL_MARGIN = 0.5  # a runner-up this far below the best does not lower the con
 MAX_RIVALS = 2  # close runners-up refined to see whether they are corners at all
 STEP_SEARCH_PX = 24.0  # the top-face step is searched this far either side of the coarse edge
 # the top face must differ from what lies outside its edge by this much (grey levels, BGR
-# distance of median profiles: their noise is a fraction of a level); anthracite on a grey
-# table is ~10
-MIN_STEP = 8.0
+# distance of median profiles). Not less: the top face beside a groove, lit a little
+# differently, differs by ~8 (a 40 mm wrong corner at 8); anthracite on a grey table (~11)
+# is then not found
+MIN_STEP = 12.0
 GROOVE_MAX_M = 0.0025  # decorative grooves on the top face are at most this wide
 WALL_BAND_MAX_M = 0.02  # widest wall band seen beside an edge (~D*Z/C_z at the view's edge)
 MEMBER_GAIN = 1.5  # the members' top faces may differ in brightness up to this factor ...
