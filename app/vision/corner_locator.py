@@ -32,15 +32,24 @@ intersections → back-projection), each made robust:
    the wall prediction picks the top edge over a wall bottom of similar colour. Then the step
    is located to sub-pixel along each normal (cubic interpolation, parabola on the derivative
    of the colour projected on top-minus-outside), the points are undistorted and a robust
-   least-squares line is fitted. Both members must show the same top-face colour. The best
-   three hypotheses are tried in turn.
+   least-squares line is fitted. The chosen step must rise towards the top face's colour,
+   and it is no groove: past a groove's width outside it the top face's colour must not
+   return (unless that dark line is as wide as the wall predicted there). A weak top edge
+   a wall band inside a wall bottom counts only with a flat wall of its own colour between
+   the two steps (not the ramp of one blurred step, nor a groove's dip). Both members must
+   show the same top-face colour up to a lighting gain (gloss and grain direction make one
+   member's top face tens of per cent darker; a shadowed table beside it differs in hue
+   too). The best five hypotheses are tried in turn; one whose first edge fails is dropped
+   before its second is fitted.
 7. **Intersection and back-projection**: the two lines' intersection (undistorted pixels) is
    distorted back to ``corner_px`` and back-projected onto z = Z; the seam direction is the
    bisector of the two edge directions on the plane, pointing into the frame.
 
 No corner rather than a wrong one: the confidence is a product of named factors (edge support,
 inner edges, edge fit, top-face colour, right angle, coarse/fine agreement, runner-up margin);
-below 0.35 :class:`NothingFoundError` names the weakest.
+below 0.35 :class:`NothingFoundError` names the weakest. The runner-up margin counts only
+rivals that are corners themselves: a close runner-up elsewhere is refined too, and lowers
+the confidence only if both its edges are top-face edges and its corner lies elsewhere.
 """
 
 from __future__ import annotations
