@@ -125,12 +125,13 @@ def _median(values: Array) -> float:
     return float(a[n // 2]) if n % 2 else float(0.5 * (a[n // 2 - 1] + a[n // 2]))
 
 
-def _field(comp: Component, size: tuple[int, int], sigma: float) -> NDArray[np.float32]:
+def _field(
+    crop: NDArray[np.uint8], origin: tuple[int, int], size: tuple[int, int], sigma: float
+) -> NDArray[np.float32]:
     """The blob's crop as float32, blurred; outside the image it is 0. As for the outline:
     the image edge is replicated for the blur, so a cut strip runs on straight to the edge,
     and the 0.5 crossing lies on the edge itself."""
-    crop = comp.crop
-    x0, y0 = comp.origin
+    x0, y0 = origin
     w_img, h_img = size
     sx0, sy0 = max(x0, 0), max(y0, 0)
     sx1, sy1 = min(x0 + crop.shape[1], w_img), min(y0 + crop.shape[0], h_img)
@@ -145,12 +146,13 @@ def _field(comp: Component, size: tuple[int, int], sigma: float) -> NDArray[np.f
     return field
 
 
-def _coarse(pix: Array, o: FastOptions) -> tuple[CArray, float] | None:
+def _coarse(pix: Array, o: FastOptions, pieces: bool = False) -> tuple[CArray, float] | None:
     """Per-bin median across the end-to-end axis; None when the strip folds back over it.
 
     ``pix``: the blob's pixel centres (N, 2), row by row, as cv2.findNonZero gives them.
     Returns the coarse curve (complex, crop coordinates) and the bins' median extent across
-    the axis (the strip's width over the cosine of its angle to the axis, plus a pixel)."""
+    the axis (the strip's width over the cosine of its angle to the axis, plus a pixel).
+    ``pieces``: the pixels of several pieces in line; bins in their gaps are interpolated."""
     n = len(pix)
     # The farthest pair of the pixels is a pair of their hull's vertices, and the hull of a
     # pixel set is the hull of each row's two extremes: a few hundred points, not thousands.
@@ -174,7 +176,8 @@ def _coarse(pix: Array, o: FastOptions) -> tuple[CArray, float] | None:
     key = b * big + q
     key.sort()
     counts = np.bincount(b, minlength=n_bins)
-    if not counts.all():  # a connected blob covers every bin
+    have = counts > 0
+    if not pieces and not have.all():  # a connected blob covers every bin
         return None
     ends = counts.cumsum()
     starts = ends - counts
@@ -186,13 +189,21 @@ def _coarse(pix: Array, o: FastOptions) -> tuple[CArray, float] | None:
         # run is only a speck joined to the strip at a corner pixel.
         bi = key[gi] // big
         smaller = np.minimum(gi + 1 - starts[bi], ends[bi] - gi - 1)
-        if bool((smaller > o.fold_share * _median(counts.astype(np.float64))).any()):
+        if bool((smaller > o.fold_share * _median(counts[have].astype(np.float64))).any()):
             return None
-    base = np.arange(n_bins) * big
-    med = ((key[starts + (counts - 1) // 2] + key[starts + counts // 2]) * 0.5 - base + 0.5) / 8
-    extent = (key[ends - 1] - key[starts]) / 8.0 + 1.0
     along = (np.arange(n_bins) + 0.5) * o.bin_px
     along[-1] = 0.5 * ((n_bins - 1) * o.bin_px + dist)  # the last bin is shorter
+    if not have.all():  # gaps between pieces: straight across (the refinement bridges them)
+        hv = np.flatnonzero(have)
+        starts, ends, counts, along_h = starts[hv], ends[hv], counts[hv], along[hv]
+        base = hv * big
+    else:
+        along_h = along
+        base = np.arange(n_bins) * big
+    med = ((key[starts + (counts - 1) // 2] + key[starts + counts // 2]) * 0.5 - base + 0.5) / 8
+    extent = (key[ends - 1] - key[starts]) / 8.0 + 1.0
+    if len(along_h) < n_bins:
+        med = np.interp(along, along_h, med)
     curve: CArray = a + (along + 1j * (med + low)) * u
     return curve, _median(extent)
 
@@ -334,7 +345,58 @@ def _refine(
     new: CArray = z + normal * offset
     if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
         new = np.interp(idx, at_ok, new[ok])
+        new = _hermite_gaps(new, ok, _median(width[good]) / h)
     return new, width[good]
+
+
+def _hermite_gaps(z: CArray, ok: NDArray[np.intp], width_st: float) -> CArray:
+    """Long runs of dropped stations (a break between pieces, longer than two widths):
+    replaced, with half a width of stations either side (where the pieces' ends hook), by a
+    cubic Hermite curve that continues the pieces' own directions; a straight bridge would
+    cut the chord of a bowed seam. Short runs (a thread, a curl) stay straight."""
+    jumps = np.flatnonzero(ok[1:] - ok[:-1] > max(4.0, 2.0 * width_st))
+    if not len(jumps):
+        return z
+    out = z.copy()
+    n = len(z)
+    margin = int(np.ceil(0.5 * width_st))
+    look = max(3, margin)
+    for g in jumps:
+        a, b = int(ok[g]) - margin, int(ok[g + 1]) + margin
+        if a - look < 0 or b + look > n - 1:
+            continue
+        p0, p1 = z[a], z[b]
+        chord = abs(p1 - p0)
+        t0, t1 = z[a] - z[a - look], z[b + look] - z[b]
+        t0 *= chord / max(abs(t0), 1e-12)
+        t1 *= chord / max(abs(t1), 1e-12)
+        u = np.linspace(0.0, 1.0, b - a + 1)
+        u2, u3 = u * u, u * u * u
+        out[a : b + 1] = (
+            (2 * u3 - 3 * u2 + 1) * p0
+            + (u3 - 2 * u2 + u) * t0
+            + (3 * u2 - 2 * u3) * p1
+            + (u3 - u2) * t1
+        )
+    return out
+
+
+def _pixels(crop: NDArray[np.uint8]) -> Array:
+    """Pixel centres (N, 2) of a 0/1 crop, row by row."""
+    out: Array = cv2.findNonZero(crop).reshape(-1, 2).astype(np.float64)
+    return out
+
+
+def _bounds(
+    touches_border: bool, origin: tuple[int, int], image_size: tuple[int, int]
+) -> tuple[float, float, float, float] | None:
+    """Crop coordinates within which a crossing is the strip's edge, not the image's cut."""
+    if not touches_border:
+        return None
+    x0, y0 = origin
+    w_img, h_img = image_size
+    near = 1.0  # within a pixel of the image edge a crossing is the cut (as the outline)
+    return (near - 0.5 - x0, near - 0.5 - y0, w_img - 0.5 - near - x0, h_img - 0.5 - near - y0)
 
 
 def fast_strip_centerline(
@@ -348,23 +410,28 @@ def fast_strip_centerline(
     folds back over its end-to-end axis, or too little of it has two edges): the caller then
     uses the outline method."""
     o = opts or _DEFAULTS
-    field = _field(comp, image_size, o.blur_sigma_px)
-    pix = cv2.findNonZero(comp.crop).reshape(-1, 2).astype(np.float64)
-    coarse = _coarse(pix, o)
+    coarse = _coarse(_pixels(comp.crop), o)
     if coarse is None:
         return None
+    return _centerline(
+        comp.crop, comp.origin, comp.blob.touches_border, image_size, coarse, spacing_px, o
+    )
+
+
+def _centerline(
+    crop: NDArray[np.uint8],
+    origin: tuple[int, int],
+    touches_border: bool,
+    image_size: tuple[int, int],
+    coarse: tuple[CArray, float],
+    spacing_px: float,
+    o: FastOptions,
+) -> tuple[Array, float] | None:
+    """Refinement rounds and tips from the coarse curve (crop coordinates)."""
+    field = _field(crop, origin, image_size, o.blur_sigma_px)
     curve, width = coarse
-    x0, y0 = comp.origin
-    bounds = None
-    if comp.blob.touches_border:
-        w_img, h_img = image_size
-        near = 1.0  # within a pixel of the image edge a crossing is the cut (as the outline)
-        bounds = (
-            near - 0.5 - x0,
-            near - 0.5 - y0,
-            w_img - 0.5 - near - x0,
-            h_img - 0.5 - near - y0,
-        )
+    x0, y0 = origin
+    bounds = _bounds(touches_border, origin, image_size)
     look = max(1, int(round(6.0 / o.station_px)))
     for k in range(o.rounds):
         if k > 0:
@@ -392,3 +459,159 @@ def fast_strip_centerline(
     line = _resample(np.concatenate(([tips[0]], curve, [tips[1]])), spacing_px) + (x0 + 1j * y0)
     out: Array = line.view(np.float64).reshape(-1, 2)
     return out, width
+
+
+# --- a seam broken into pieces ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JoinRules:
+    """Which blobs continue the main strip across a break (seam_path.PathOptions' join_*)."""
+
+    gap_px: float = 40.0  # longest break bridged to a short blob (its direction unknown)
+    long_gap_px: float = 250.0  # longest break bridged to an elongated piece in line
+    angle_deg: float = 25.0  # pieces must lie ahead within this angle of the line's end
+    min_elongation: float = 2.5  # shorter blobs are stubs (direction unknown)
+    min_length_px: float = 20.0
+
+
+@dataclass(frozen=True)
+class FastSeam:
+    """The seam's centerline from one or several pieces in line, and the blobs left out."""
+
+    centerline_px: Array
+    width_px: float
+    joined: list[Component]  # the main strip first
+    not_joined: list[tuple[Component, str]]  # with the reason (the JSON's blobs_ignored)
+
+
+def _axis(comp: Component) -> tuple[complex, complex]:
+    """A blob's farthest pair of pixels (image coordinates, complex)."""
+    pix = _pixels(comp.crop)
+    ys = pix[:, 1]
+    first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
+    ext = pix[np.concatenate(([0], first - 1, first, [len(pix) - 1]))]
+    i, j, _ = farthest_pair(ext)
+    x0, y0 = comp.origin
+    return complex(ext[i, 0] + x0, ext[i, 1] + y0), complex(ext[j, 0] + x0, ext[j, 1] + y0)
+
+
+def _unit(z: complex) -> complex:
+    return z / max(abs(z), 1e-12)
+
+
+def _pick_pieces(
+    main: Component,
+    coarse: tuple[CArray, float],
+    others: list[Component],
+    rules: JoinRules,
+    bin_px: float,
+) -> tuple[list[Component], list[tuple[Component, str]]]:
+    """The pieces that continue the main strip, greedily, nearest break first, as
+    seam_path's outline method judges them: a piece's near end within ``gap_px`` (a stub)
+    or ``long_gap_px`` (an elongated piece running along the line, starting near its
+    extension) of an end of the line, its middle ahead of that end within ``angle_deg``.
+    The line's ends are judged a width and three widths back from the tips (the last
+    pixels of a strip at a break hook)."""
+    curve, width = coarse
+    c = curve + complex(*main.origin)
+    w = max(width, 4.0)
+    k1 = min(len(c) - 2, max(1, int(round(w / bin_px))))
+    k3 = min(len(c) - 1, max(k1 + 1, int(round(3 * w / bin_px))))
+    ends = []
+    for anchor, back, tip in ((c[k1], c[k3], c[0]), (c[-1 - k1], c[-1 - k3], c[-1])):
+        d = _unit(anchor - back)
+        ends.append((complex(tip + 0.5 * bin_px * d), complex(anchor), d))
+    cos_max = float(np.cos(np.deg2rad(rules.angle_deg)))
+    info = []
+    for comp in others:
+        b = comp.blob
+        stub = b.elongation < rules.min_elongation or b.length_px < rules.min_length_px
+        info.append((comp, _axis(comp), complex(*b.centroid_px), stub))
+    joined = [main]
+    while info:
+        best = None
+        for idx, (_, (p, q), mid, stub) in enumerate(info):
+            for e, (tip, anchor, d) in enumerate(ends):
+                near, far = (p, q) if abs(p - tip) <= abs(q - tip) else (q, p)
+                dist = abs(near - tip)
+                if dist > (rules.gap_px if stub else rules.long_gap_px):
+                    continue
+                ahead = mid - anchor
+                if abs(ahead) < 1e-9 or (_unit(ahead) * d.conjugate()).real < cos_max:
+                    continue
+                if dist > rules.gap_px:
+                    lateral = abs(((near - anchor) * d.conjugate()).imag)
+                    own = (_unit(far - near) * d.conjugate()).real
+                    if own < cos_max or lateral > max(2 * w, 0.15 * dist):
+                        continue
+                if best is None or dist < best[0]:
+                    best = (dist, idx, e, near, far)
+        if best is None:
+            break
+        _, idx, e, near, far = best
+        comp, _, _, stub = info.pop(idx)
+        joined.append(comp)
+        d = _unit(far - ends[e][1]) if stub else _unit(far - near)
+        ends[e] = (far, far - w * d, d)
+    loose = [
+        (
+            comp,
+            "not elongated"
+            if comp.blob.elongation < rules.min_elongation
+            else "another elongated blob, not in line",
+        )
+        for comp, _, _, _ in info
+    ]
+    return joined, loose
+
+
+def _union(comps: list[Component]) -> tuple[NDArray[np.uint8], tuple[int, int]]:
+    """The pieces' crops in one crop over their joint bounding box."""
+    x0 = min(c.origin[0] for c in comps)
+    y0 = min(c.origin[1] for c in comps)
+    x1 = max(c.origin[0] + c.crop.shape[1] for c in comps)
+    y1 = max(c.origin[1] + c.crop.shape[0] for c in comps)
+    crop = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    for c in comps:
+        h, w = c.crop.shape
+        sub = crop[c.origin[1] - y0 : c.origin[1] - y0 + h, c.origin[0] - x0 : c.origin[0] - x0 + w]
+        np.bitwise_or(sub, c.crop, out=sub)
+    return crop, (x0, y0)
+
+
+def fast_seam_centerline(
+    main: Component,
+    others: list[Component],
+    image_size: tuple[int, int],
+    spacing_px: float = 1.0,
+    rules: JoinRules | None = None,
+    opts: FastOptions | None = None,
+) -> FastSeam | None:
+    """The seam's centerline from the main strip and the pieces in line with it (other
+    sizable blobs, largest first): their union's pixels give one coarse line along the
+    joined pieces' end-to-end axis, the normal-profile rounds drop the stations in the
+    breaks (no mask there) and bridge them. None where the method does not apply (the main
+    strip, or the joined pieces, fold back over that axis: pieces side by side): the caller
+    then uses the outline method."""
+    o = opts or _DEFAULTS
+    coarse = _coarse(_pixels(main.crop), o)
+    if coarse is None:
+        return None
+    joined, loose = (
+        _pick_pieces(main, coarse, others, rules or JoinRules(), o.bin_px)
+        if others
+        else ([main], [])
+    )
+    if len(joined) == 1:
+        crop, origin = main.crop, main.origin
+    else:
+        crop, origin = _union(joined)
+        coarse = _coarse(_pixels(crop), o, pieces=True)
+        if coarse is None:
+            return None
+    touches = any(c.blob.touches_border for c in joined)
+    res = _centerline(crop, origin, touches, image_size, coarse, spacing_px, o)
+    if res is None:
+        return None
+    return FastSeam(res[0], res[1], joined, loose)

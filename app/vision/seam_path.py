@@ -781,15 +781,28 @@ def centerline_from_mask(
     joined = [main_comp]
     bridged = None
     fast = None
-    if opts.fast and not others:
-        from app.vision.seam_fastpath import fast_strip_centerline
+    if opts.fast:
+        from app.vision.seam_fastpath import JoinRules, fast_seam_centerline
 
-        fast = fast_strip_centerline(main_comp, size, opts.spacing_px)
+        rules = JoinRules(
+            gap_px=opts.join_gap_px,
+            long_gap_px=opts.join_long_gap_px,
+            angle_deg=opts.join_angle_deg,
+            min_elongation=opts.min_elongation,
+            min_length_px=opts.min_length_px,
+        )
+        res = fast_seam_centerline(main_comp, others, size, opts.spacing_px, rules)
+        # joined pieces whose line crosses itself: side by side, not one strip (the outline
+        # method then decides)
+        if res is not None and (len(res.joined) == 1 or _is_simple(res.centerline_px)):
+            fast = res.centerline_px, res.width_px
+            joined = res.joined
+            ignored.extend(c.blob.summary(reason) for c, reason in res.not_joined)
     main_outline = None
     if fast is None:
         main_outline = outline(main_comp.crop, main_comp.origin, size, opts.outline_sigma_px)
     main_first: _FirstEstimate | None = None
-    if others and main_outline is not None:
+    if others and main_outline is not None and fast is None:
         # Several blobs: a broken seam, or a seam and clutter. Decide on rough centerlines
         # which continue the largest; measure the result once, bridged.
         main_first = _first_estimate(main_outline, opts)
@@ -928,6 +941,12 @@ def _joined_centerline(
 
 
 def _is_simple(line: Array) -> bool:
+    """Whether the polyline does not cross itself. A line whose projection on its chord
+    only increases cannot (the usual case, a few microseconds); else shapely decides."""
+    chord = line[-1] - line[0]
+    proj = line @ chord
+    if bool((proj[1:] > proj[:-1]).all()):
+        return True
     return bool(LineString(line).is_simple)
 
 
