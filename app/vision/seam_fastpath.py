@@ -73,6 +73,7 @@ class FastOptions:
     bump_margin_px: float = 0.5  # in a bump, one edge may stand out this much more
     min_width_share: float = 0.5  # narrower than this share of the trend: a thread, dropped
     min_good_share: float = 0.5  # fewer stations with both edges: hand back (None)
+    break_margin_widths: float = 0.5  # joined pieces: stations this near a break are bridged
 
 
 _DEFAULTS = FastOptions()
@@ -275,8 +276,12 @@ def _refine(
     reach: float,
     o: FastOptions,
     bounds: tuple[float, float, float, float] | None,
+    pieces: bool = False,
 ) -> tuple[CArray, Array] | None:
     """One round: stations along ``curve`` moved to the middle of the strip.
+
+    ``pieces``: the curve runs over several pieces in line; every break between them is
+    bridged by a Hermite curve from a margin of stations back (see ``_hermite_gaps``).
 
     Returns the new stations (those off the mask past either end left out) and the widths
     where both edges were found; None when too few stations have both edges."""
@@ -345,21 +350,37 @@ def _refine(
     new: CArray = z + normal * offset
     if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
         new = np.interp(idx, at_ok, new[ok])
-        new = _hermite_gaps(new, ok, _median(width[good]) / h)
+        w_st = _median(width[good]) / h
+        if pieces:
+            new = _hermite_gaps(new, ok, w_st, 1.0, o.break_margin_widths)
+        else:
+            new = _hermite_gaps(new, ok, w_st)
     return new, width[good]
 
 
-def _hermite_gaps(z: CArray, ok: NDArray[np.intp], width_st: float) -> CArray:
-    """Long runs of dropped stations (a break between pieces, longer than two widths):
-    replaced, with half a width of stations either side (where the pieces' ends hook), by a
-    cubic Hermite curve that continues the pieces' own directions; a straight bridge would
-    cut the chord of a bowed seam. Short runs (a thread, a curl) stay straight."""
-    jumps = np.flatnonzero(ok[1:] - ok[:-1] > max(4.0, 2.0 * width_st))
+def _hermite_gaps(
+    z: CArray,
+    ok: NDArray[np.intp],
+    width_st: float,
+    min_run: float | None = None,
+    margin_widths: float = 0.5,
+) -> CArray:
+    """Runs of dropped stations longer than ``min_run`` (default: two widths, a break
+    between pieces): replaced, with ``margin_widths`` of stations either side (where the
+    pieces' ends hook), by a cubic Hermite curve that continues the pieces' own directions;
+    a straight bridge would cut the chord of a bowed seam. Shorter runs (a thread, a curl)
+    stay straight. Between joined pieces every break is bridged so (``min_run`` 1 station,
+    half a width back): a straight bridge over a short break kept the stations next to it,
+    whose profiles cross the piece's slanted end cap and do not see a blob of melt at the
+    end as one-sided (it pulled the centre up to 4.4 px off; margins of 0.25 and 0.75 widths
+    scored worse on the cached wrist masks)."""
+    run = max(4.0, 2.0 * width_st) if min_run is None else min_run
+    jumps = np.flatnonzero(ok[1:] - ok[:-1] > run)
     if not len(jumps):
         return z
     out = z.copy()
     n = len(z)
-    margin = int(np.ceil(0.5 * width_st))
+    margin = int(np.ceil(margin_widths * width_st))
     look = max(3, margin)
     for g in jumps:
         a, b = int(ok[g]) - margin, int(ok[g + 1]) + margin
@@ -426,6 +447,7 @@ def _centerline(
     coarse: tuple[CArray, float],
     spacing_px: float,
     o: FastOptions,
+    pieces: bool = False,
 ) -> tuple[Array, float] | None:
     """Refinement rounds and tips from the coarse curve (crop coordinates)."""
     field = _field(crop, origin, image_size, o.blur_sigma_px)
@@ -442,7 +464,7 @@ def _centerline(
         grow = (o.end_trim + 0.5) * width + o.reach_margin_px
         d = _ends_dir(curve, 2 if k == 0 else look)
         curve = np.concatenate(([curve[0] + d[0] * grow], curve, [curve[-1] + d[1] * grow]))
-        res = _refine(curve, field, o.reach * width + o.reach_margin_px, o, bounds)
+        res = _refine(curve, field, o.reach * width + o.reach_margin_px, o, bounds, pieces)
         if res is None:
             return None
         curve, widths = res
@@ -611,7 +633,7 @@ def fast_seam_centerline(
         if coarse is None:
             return None
     touches = any(c.blob.touches_border for c in joined)
-    res = _centerline(crop, origin, touches, image_size, coarse, spacing_px, o)
+    res = _centerline(crop, origin, touches, image_size, coarse, spacing_px, o, len(joined) > 1)
     if res is None:
         return None
     return FastSeam(res[0], res[1], joined, loose)
