@@ -112,7 +112,17 @@ def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
     border filled gives the blob with its holes closed, which is what the outline needs.
     """
     h_img, w_img = binary.shape
-    contours, hierarchy = cv2.findContours(binary, cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    # Trace only the bounding box of the seam pixels (one cheap pass finds it; a seam mask
+    # is mostly background): the contours come back in image coordinates via ``offset``.
+    bx, by, bw, bh = cv2.boundingRect(binary)
+    if bw == 0 or bh == 0:
+        return []
+    contours, hierarchy = cv2.findContours(
+        binary[by : by + bh, bx : bx + bw],
+        cv2.RETR_CCOMP,
+        cv2.CHAIN_APPROX_SIMPLE,
+        offset=(bx, by),
+    )
     if hierarchy is None:
         return []
     parents = hierarchy[0][:, 3]
