@@ -112,6 +112,30 @@ def test_break_between_pieces_is_joined_by_the_profile_method() -> None:
     assert centerline_errors(seam.centerline_px, s.centerline_px)["max"] < 2.0
 
 
+@pytest.mark.parametrize("angle", [0.0, 0.3, 0.6])
+@pytest.mark.parametrize("radius", [4, 6])
+def test_blob_at_a_short_break_does_not_pull_the_bridge(angle: float, radius: int) -> None:
+    """A 6 px break across a straight strip, a blob of melt stuck on one side of the end
+    next to it: the stations on that end cap are bridged with the break, so the line stays
+    on the strip's axis (a straight bridge that kept them: 1.5 px off at 0.6 rad, r 4)."""
+    a = np.array([100.0, 240.0])
+    d = np.array([np.cos(angle), np.sin(angle)])
+    nrm = np.array([-d[1], d[0]])
+    s = straight_seam((a[0], a[1]), (a[0] + 420 * d[0], a[1] + 420 * d[1]), 10.0)
+    mask = s.mask.copy()
+    c = a + 210 * d
+    gap = np.array(
+        [c - 3 * d + 9 * nrm, c + 3 * d + 9 * nrm, c + 3 * d - 9 * nrm, c - 3 * d - 9 * nrm]
+    )
+    cv2.fillPoly(mask, [np.round(gap).astype(np.int32)], 0)
+    b = np.round(c + (3 + radius) * d + 5 * nrm).astype(int)
+    cv2.circle(mask, (int(b[0]), int(b[1])), radius, int(mask.max()), -1)
+    seam = centerline_from_mask(mask, options=PathOptions(fast=True))
+    assert seam.pieces == 2
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["max"] < 0.8, err
+
+
 def test_strip_folding_back_is_handed_back() -> None:
     """A U-shaped strip folds back over its end-to-end axis: None, and with the fast option
     the mask gets the outline method's path."""
