@@ -117,7 +117,11 @@ class Station:
         return CycleSettings(
             max_passes=c.max_passes,
             min_locate_confidence=c.min_locate_confidence,
-            min_seam_score=c.min_seam_score,
+            min_seam_score=(
+                c.min_seam_score
+                if c.min_seam_score is not None
+                else float(getattr(self.segmenter, "score_threshold", 0.5))
+            ),
             view_height_m=c.view_height_m,
             max_direction_error_rad=float(np.deg2rad(c.max_direction_error_deg)),
             approach_joint_speed=c.approach_joint_speed_rad_s,

@@ -19,7 +19,7 @@ segmenter:
 cycle:
   max_passes: 3
   min_locate_confidence: 0.3
-  min_seam_score: 0.5
+  min_seam_score: null        # the model's operating threshold (models/weights/seam.json)
   view_height_m: 0.25
 cleaning:
   speed_m_s: 0.03
