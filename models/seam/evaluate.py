@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import io
+import math
 import time
 from pathlib import Path
 from typing import Any
@@ -190,16 +191,20 @@ def choose_score_threshold(
     segmenter: Any,
     dataset: SeamDataset,
     *,
-    max_negative_fp: float = 0.05,
+    max_negative_fp: float | None = None,
     min_iou: float = 0.5,
 ) -> dict[str, Any]:
-    """The operating point: the score threshold that finds the most seams while flagging at
-    most ``max_negative_fp`` of the seam-free images (and penalising every false detection on
-    a seam image as much as a missed seam). Run on a tuning set, never the test set.
+    """The operating point: the score threshold with the fewest wrong answers on a tuning set —
+    a missed seam (flash left on the frame), a seam reported on a clean corner, and a stray
+    detection beside a seam each count one — optionally with at most ``max_negative_fp`` of the
+    seam-free images flagged. Run on a tuning set, never the test set.
+
+    Why not "at most 5 % of clean corners flagged" by default: on our renderer's hard negatives
+    (cleaned weld lines and knife traces) that gate rose to 0.945 and left a third of the seams
+    unfound, and a seam left uncut is the worse fault for the line.
 
     Returns ``{"threshold", "found", "seams", "fp_images", "negatives", "false_on_seam_images"}``.
     """
-    # per image: scores of detections that match a seam, and of those that do not
     matched: list[float] = []  # best matching detection's score per seam (0 when none)
     stray: list[tuple[bool, float]] = []  # (image is negative, max score of non-matching)
     for s in dataset.samples:
@@ -218,21 +223,23 @@ def choose_score_threshold(
     negatives = sum(1 for neg, _ in stray if neg)
     candidates = sorted({round(v, 4) for v in matched + [v for _, v in stray] if v > 0})
     best: dict[str, Any] | None = None
+    best_cost = math.inf
     for thr in [*candidates, 1.01]:
         found = sum(1 for v in matched if v >= thr)
         fp_neg = sum(1 for neg, v in stray if neg and v >= thr)
         fp_pos = sum(1 for neg, v in stray if not neg and v >= thr)
-        if negatives and fp_neg > max_negative_fp * negatives:
+        if max_negative_fp is not None and negatives and fp_neg > max_negative_fp * negatives:
             continue
-        row = {
-            "threshold": float(thr),
-            "found": found,
-            "seams": len(matched),
-            "fp_images": fp_neg,
-            "negatives": negatives,
-            "false_on_seam_images": fp_pos,
-        }
-        if best is None or found - fp_pos > best["found"] - best["false_on_seam_images"]:
-            best = row
+        cost = (len(matched) - found) + fp_neg + fp_pos
+        if cost < best_cost:
+            best_cost = cost
+            best = {
+                "threshold": float(thr),
+                "found": found,
+                "seams": len(matched),
+                "fp_images": fp_neg,
+                "negatives": negatives,
+                "false_on_seam_images": fp_pos,
+            }
     assert best is not None  # 1.01 admits nothing, so it always qualifies
     return best

@@ -180,7 +180,38 @@ def test_score_threshold_keeps_negatives_clean(tmp_path) -> None:
     negatives = [v for v in seg.plan.values() if v[0] is None]
     positives = [v[0] for v in seg.plan.values() if v[0] is not None]
     assert any(v[1] == 0.9 for v in negatives) and 0.85 in positives
-    choice = choose_score_threshold(seg, ds)
+    choice = choose_score_threshold(seg, ds, max_negative_fp=0.05)
     assert choice["negatives"] == len(negatives) and choice["fp_images"] == 0
     assert 0.9 < choice["threshold"] <= 0.95
     assert choice["found"] == sum(1 for v in positives if v >= 0.95)
+
+
+def test_score_threshold_by_fewest_wrong_answers(tmp_path) -> None:
+    """Without the negatives cap: a stray at 0.9 on a clean image costs one, like a seam missed,
+    so the threshold stays low enough to find the seam at 0.85."""
+    import cv2
+
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import choose_score_threshold
+    from tests.models.seam.strips import make_strip_set
+
+    ds = load_dataset(make_strip_set(tmp_path / "set", n=12, seed=5, negatives=0.3))
+    seg = _ScriptedSegmenter({})
+    pos_scores = iter([0.95, 0.85, 0.97, 0.99, 0.88] * 3)
+    negs = 0
+    for k, s in enumerate(ds.samples):
+        img = cv2.imread(str(s.path))
+        img[0, 0, 0] = k
+        cv2.imwrite(str(s.path), img)
+        gts = s.masks()
+        if len(gts):
+            seg.masks[str(k)] = gts[0].astype(bool)
+            seg.plan[str(k)] = (next(pos_scores), None)
+        else:
+            seg.plan[str(k)] = (None, 0.9 if negs == 0 else 0.3)
+            negs += 1
+    assert negs >= 2
+    choice = choose_score_threshold(seg, ds)
+    assert choice["threshold"] <= 0.85
+    assert choice["found"] == choice["seams"]
+    assert choice["fp_images"] == 1
