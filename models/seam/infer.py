@@ -35,7 +35,7 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "detector_max_side": 256,
     "min_score": 0.05,
     "score_threshold": 0.8,  # on the refined score; chosen on validation
-    "max_refine": 3,
+    "max_refine": 1,  # refine the best rough detection only: same AP on the tuning set, -45 % time
     "refine": True,
     "refine_passes": 2,
     "full_line_passes": True,
