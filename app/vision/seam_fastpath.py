@@ -38,7 +38,6 @@ station both edges at once.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -46,6 +45,7 @@ from numpy.typing import NDArray
 
 from app.vision.seam_contour import Component
 from app.vision.seam_ends import farthest_pair
+from app.vision.smoothing import gaussian_kernel
 
 Array = NDArray[np.float64]
 CArray = NDArray[np.complex128]  # points as u + i v: one numpy call moves both coordinates
@@ -79,20 +79,11 @@ class FastOptions:
 _DEFAULTS = FastOptions()
 
 
-@lru_cache(maxsize=16)
-def _kernel(sigma: float) -> Array:
-    radius = max(1, int(4.0 * sigma + 0.5))
-    x = np.arange(-radius, radius + 1, dtype=np.float64)
-    k = np.exp(-0.5 * (x / sigma) ** 2)
-    out: Array = k / k.sum()
-    return out
-
-
 def _smooth(z: NDArray[np.generic], sigma: float) -> NDArray[np.generic]:
     """Gaussian smoothing of a 1-D real or complex signal, ends repeated (scipy's
     gaussian_filter1d, mode "nearest", in one convolution: its wrapper costs more than the
     arithmetic on a few hundred samples)."""
-    k = _kernel(round(float(sigma), 3))
+    k = gaussian_kernel(round(float(sigma), 3))
     r = len(k) // 2
     padded = np.concatenate((z[:1].repeat(r), z, z[-1:].repeat(r)))
     out: NDArray[np.generic] = np.convolve(padded, k, "valid")

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -40,19 +39,11 @@ from shapely.geometry import LineString
 from app.errors import InputError, NothingFoundError
 from app.vision.seam_contour import Component, Outline, binarize, components, outline
 from app.vision.seam_ends import farthest_pair
+from app.vision.smoothing import gaussian_kernel
 
 Array = NDArray[np.float64]
 
 _COS_SIDE = np.cos(np.deg2rad(35.0))  # outline points steeper than this to the path: end cap
-
-
-@lru_cache(maxsize=64)
-def _kernel(sigma: float) -> Array:
-    radius = max(1, int(4.0 * sigma + 0.5))
-    x = np.arange(-radius, radius + 1, dtype=np.float64)
-    k = np.exp(-0.5 * (x / sigma) ** 2)
-    out: Array = k / k.sum()
-    return out
 
 
 def gaussian_filter1d(values: Array, sigma: float, mode: str = "nearest") -> Array:
@@ -62,7 +53,7 @@ def gaussian_filter1d(values: Array, sigma: float, mode: str = "nearest") -> Arr
     because the path calls it dozens of times on a few hundred samples, where scipy's
     per-call set-up costs more than the convolution.
     """
-    k = _kernel(round(float(sigma), 3))
+    k = gaussian_kernel(round(float(sigma), 3))
     r = (len(k) - 1) // 2
     n = len(values)
     padded = np.empty(n + 2 * r)
@@ -83,7 +74,7 @@ def _smooth_rows(rows: Array, sigma: float, mode: str = "nearest") -> Array:
     The rows are padded one after another into one signal: every output's window stays
     inside its own row's padding, so each row's result is exactly its own filter's.
     """
-    k = _kernel(round(float(sigma), 3))
+    k = gaussian_kernel(round(float(sigma), 3))
     r = (len(k) - 1) // 2
     m, n = rows.shape
     padded = np.empty((m, n + 2 * r))
