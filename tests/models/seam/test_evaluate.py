@@ -154,19 +154,18 @@ class _ScriptedSegmenter:
         return out
 
 
-def test_score_threshold_keeps_negatives_clean(tmp_path) -> None:
-    """Negatives with stray detections at 0.9 and 0.6 (the 5 % limit admits none of them): the
-    threshold rises above 0.9, which loses the seam found at 0.85 and keeps the others."""
+def _scripted_set(tmp_path, pos_scores, neg_strays):
+    """A 12-image strip set and a segmenter that finds image k's seam with the next of
+    ``pos_scores`` and puts a stray detection on the next negative with the next of
+    ``neg_strays``."""
     import cv2
 
     from models.seam.data import load_dataset
-    from models.seam.evaluate import choose_score_threshold
     from tests.models.seam.strips import make_strip_set
 
     ds = load_dataset(make_strip_set(tmp_path / "set", n=12, seed=5, negatives=0.3))
     seg = _ScriptedSegmenter({})
-    pos_scores = iter([0.95, 0.85, 0.97, 0.99] * 3)
-    neg_strays = iter([0.9, 0.6] * 6)
+    pos, neg = iter(pos_scores), iter(neg_strays)
     for k, s in enumerate(ds.samples):
         img = cv2.imread(str(s.path))
         img[0, 0, 0] = k  # the scripted segmenter recognises the image by this pixel
@@ -174,12 +173,23 @@ def test_score_threshold_keeps_negatives_clean(tmp_path) -> None:
         gts = s.masks()
         if len(gts):
             seg.masks[str(k)] = gts[0].astype(bool)
-            seg.plan[str(k)] = (next(pos_scores), None)
+            seg.plan[str(k)] = (next(pos), None)
         else:
-            seg.plan[str(k)] = (None, next(neg_strays))
-    negatives = [v for v in seg.plan.values() if v[0] is None]
+            seg.plan[str(k)] = (None, next(neg))
+    negatives = [v[1] for v in seg.plan.values() if v[0] is None]
     positives = [v[0] for v in seg.plan.values() if v[0] is not None]
-    assert any(v[1] == 0.9 for v in negatives) and 0.85 in positives
+    return ds, seg, positives, negatives
+
+
+def test_score_threshold_keeps_negatives_clean(tmp_path) -> None:
+    """Negatives with stray detections at 0.9 and 0.6 (the 5 % limit admits none of them): the
+    threshold rises above 0.9, which loses the seam found at 0.85 and keeps the others."""
+    from models.seam.evaluate import choose_score_threshold
+
+    ds, seg, positives, negatives = _scripted_set(
+        tmp_path, [0.95, 0.85, 0.97, 0.99] * 3, [0.9, 0.6] * 6
+    )
+    assert 0.9 in negatives and 0.85 in positives
     choice = choose_score_threshold(seg, ds, max_negative_fp=0.05)
     assert choice["negatives"] == len(negatives) and choice["fp_images"] == 0
     assert 0.9 < choice["threshold"] <= 0.95
@@ -189,28 +199,12 @@ def test_score_threshold_keeps_negatives_clean(tmp_path) -> None:
 def test_score_threshold_by_fewest_wrong_answers(tmp_path) -> None:
     """Without the negatives cap: a stray at 0.9 on a clean image costs one, like a seam missed,
     so the threshold stays low enough to find the seam at 0.85."""
-    import cv2
-
-    from models.seam.data import load_dataset
     from models.seam.evaluate import choose_score_threshold
-    from tests.models.seam.strips import make_strip_set
 
-    ds = load_dataset(make_strip_set(tmp_path / "set", n=12, seed=5, negatives=0.3))
-    seg = _ScriptedSegmenter({})
-    pos_scores = iter([0.95, 0.85, 0.97, 0.99, 0.88] * 3)
-    negs = 0
-    for k, s in enumerate(ds.samples):
-        img = cv2.imread(str(s.path))
-        img[0, 0, 0] = k
-        cv2.imwrite(str(s.path), img)
-        gts = s.masks()
-        if len(gts):
-            seg.masks[str(k)] = gts[0].astype(bool)
-            seg.plan[str(k)] = (next(pos_scores), None)
-        else:
-            seg.plan[str(k)] = (None, 0.9 if negs == 0 else 0.3)
-            negs += 1
-    assert negs >= 2
+    ds, seg, positives, negatives = _scripted_set(
+        tmp_path, [0.95, 0.85, 0.97, 0.99, 0.88] * 3, [0.9] + [0.3] * 11
+    )
+    assert len(negatives) >= 2 and 0.85 in positives
     choice = choose_score_threshold(seg, ds)
     assert choice["threshold"] <= 0.85
     assert choice["found"] == choice["seams"]
