@@ -101,36 +101,24 @@ def test_squeeze_out_bulge_does_not_pull_the_path() -> None:
     assert err["max"] < 2.0 and err["mean"] < 0.3, err
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_blobs_stuck_to_the_strip_do_not_pull_the_path(seed: int) -> None:
-    """Lumps of melt fused to one side: the path stays on the strip's own middle."""
+@pytest.mark.parametrize(
+    ("rng_seed", "stuck_blobs", "fin"),
+    [(40 + k, 3, False) for k in range(4)] + [(60 + k, 0, True) for k in range(4)],
+)
+def test_widening_does_not_pull_the_path(rng_seed: int, stuck_blobs: int, fin: bool) -> None:
+    """Lumps of melt fused to one side (``stuck_blobs``), or squeeze-out at the outer corner
+    that widens the strip on both sides and runs on past the truth's end (``fin``): the path
+    stays on the strip's own middle and covers the truth."""
     s = random_seam(
-        np.random.default_rng(40 + seed),
+        np.random.default_rng(rng_seed),
         squeeze_out=False,
         breaks=False,
         blobs=0,
         cut_by_border=False,
-        stuck_blobs=3,
-        fin=False,
+        stuck_blobs=stuck_blobs,
+        fin=fin,
     )
-    err = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
-    assert err["max"] < 2.0 and err["mean"] < 0.3, err
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_fin_past_the_corner_widening_both_sides(seed: int) -> None:
-    """Squeeze-out at the outer corner: the strip widens on both sides there and runs on
-    past the truth's end; the path still runs through the middle and covers the truth."""
-    s = random_seam(
-        np.random.default_rng(60 + seed),
-        squeeze_out=False,
-        breaks=False,
-        blobs=0,
-        cut_by_border=False,
-        stuck_blobs=0,
-        fin=True,
-    )
-    assert s.params["fin"]
+    assert s.params["fin"] == fin
     err = centerline_errors(centerline_from_mask(s.mask).centerline_px, s.centerline_px)
     assert err["max"] < 2.0 and err["mean"] < 0.3, err
 
