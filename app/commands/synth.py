@@ -2,6 +2,7 @@
 
 seampath synth fixed OUT --n 20 --seed 1 [--clean]   fixed-camera scenes, camera.yaml, truth.json
 seampath synth wrist OUT --n 200 --seed 1            a COCO set of wrist-camera close-ups
+    [--negatives 0.15] [--partly-cleaned 0.12]       (how often cleaned / half-cleaned corners)
 seampath synth bead  OUT --n 20 --seed 1             weld-bead point clouds with labels
 """
 
@@ -21,6 +22,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         choices=["mixed", "plain", "cluttered"],
         default="mixed",
         help="fixed: table surfaces (mixed = alternate plain and cluttered)",
+    )
+    parser.add_argument(
+        "--negatives",
+        type=float,
+        default=None,
+        help="wrist: share of cleaned corners without flash (default 0.15)",
+    )
+    parser.add_argument(
+        "--partly-cleaned",
+        type=float,
+        default=None,
+        help="wrist: share of seams seen after an imperfect pass (default 0.12)",
     )
     parser.add_argument(
         "--same-camera",
@@ -46,9 +59,21 @@ def run(args: argparse.Namespace) -> int:
             vary_camera=not args.same_camera,
         )
     elif args.kind == "wrist":
-        from datasets.synthetic.wrist_set import write_wrist_set
+        from datasets.synthetic.wrist_set import (
+            NEGATIVE_FRACTION,
+            PARTLY_CLEANED_FRACTION,
+            write_wrist_set,
+        )
 
-        write_wrist_set(args.out, n=args.n, seed=args.seed)
+        write_wrist_set(
+            args.out,
+            n=args.n,
+            seed=args.seed,
+            negative_fraction=NEGATIVE_FRACTION if args.negatives is None else args.negatives,
+            partly_cleaned_fraction=(
+                PARTLY_CLEANED_FRACTION if args.partly_cleaned is None else args.partly_cleaned
+            ),
+        )
     else:
         from datasets.synthetic.bead_set import write_bead_set
 

@@ -45,12 +45,19 @@ def _rle(mask: np.ndarray) -> dict[str, Any]:
 
 
 def wrist_sample(
-    seed: int, index: int, *, negative: bool | None = None
+    seed: int,
+    index: int,
+    *,
+    negative: bool | None = None,
+    negative_fraction: float = NEGATIVE_FRACTION,
+    partly_cleaned_fraction: float = PARTLY_CLEANED_FRACTION,
 ) -> tuple[FrameScene, Rendered, dict[str, Any]]:
-    """Scene, rendering and per-image truth of image ``index``."""
+    """Scene, rendering and per-image truth of image ``index``. The fractions change how often
+    a corner is cleaned (a negative) or seen after an imperfect pass; the random draws are the
+    same whatever they are, so the default set stays reproducible."""
     rng = np.random.default_rng([seed, index])
     if negative is None:
-        negative = bool(rng.random() < NEGATIVE_FRACTION)
+        negative = bool(rng.random() < negative_fraction)
     never_flashed = negative and bool(rng.random() < 0.5)
     scene = sample_scene(rng, clean=never_flashed)
     corner = int(rng.integers(0, 4))
@@ -67,7 +74,7 @@ def wrist_sample(
             nrm = np.array([-d[1], d[0], 0.0]) * off
             scene.remove_flash(ext + nrm, 0.0025)
     partly_cleaned = False
-    if not negative and rng.random() < PARTLY_CLEANED_FRACTION:
+    if not negative and rng.random() < partly_cleaned_fraction:
         # after a pass that missed some: a narrow or short cut leaves edges or a stretch of flash
         line = scene.corner_truth(corner).seam_centerline_base
         n_pts = len(line)
@@ -112,20 +119,38 @@ def _write_encoded(path: Path, image: np.ndarray, params: list[int]) -> None:
 
 
 def write_wrist_set(
-    out: str | os.PathLike[str], n: int, seed: int, *, progress: bool = True
+    out: str | os.PathLike[str],
+    n: int,
+    seed: int,
+    *,
+    progress: bool = True,
+    negative_fraction: float = NEGATIVE_FRACTION,
+    partly_cleaned_fraction: float = PARTLY_CLEANED_FRACTION,
 ) -> Path:
     """Write ``n`` wrist-camera close-ups and their COCO annotations; returns the
-    annotations file's path."""
+    annotations file's path. Raise the fractions for a hard set: more cleaned corners (knife
+    traces, weld lines) and more flash left after an imperfect pass."""
     from tqdm import tqdm
 
-    root = check_out_dir(out)
     if n <= 0:
         raise InputError(f"n: expected a positive count, got {n}")
+    for name, value in (
+        ("negative_fraction", negative_fraction),
+        ("partly_cleaned_fraction", partly_cleaned_fraction),
+    ):
+        if not 0.0 <= value <= 1.0:
+            raise InputError(f"{name}: expected a fraction in [0, 1], got {value}")
+    root = check_out_dir(out)
     images: list[dict[str, Any]] = []
     annotations: list[dict[str, Any]] = []
     camera = wrist_camera()
     for k in tqdm(range(n), desc="synth wrist", unit="img", disable=not progress):
-        _scene, rendered, rec = wrist_sample(seed, k)
+        _scene, rendered, rec = wrist_sample(
+            seed,
+            k,
+            negative_fraction=negative_fraction,
+            partly_cleaned_fraction=partly_cleaned_fraction,
+        )
         q = rec["jpeg_quality"]
         name = f"{k:06d}.jpg" if q else f"{k:06d}.png"
         params = [cv2.IMWRITE_JPEG_QUALITY, q] if q else [cv2.IMWRITE_PNG_COMPRESSION, 3]
@@ -170,6 +195,8 @@ def write_wrist_set(
             "description": "seampath synthetic wrist-camera seams",
             "seed": seed,
             "generator": "datasets.synthetic.wrist_set",
+            "negative_fraction": negative_fraction,
+            "partly_cleaned_fraction": partly_cleaned_fraction,
         },
         "images": images,
         "annotations": annotations,

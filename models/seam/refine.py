@@ -341,6 +341,9 @@ def line_axes(image: np.ndarray, *, min_length: float = 60.0, max_lines: int = 2
     return out
 
 
+NO_SEAM_LINE_P = 0.8
+
+
 def training_crop(
     image: np.ndarray,
     masks: np.ndarray,
@@ -354,14 +357,16 @@ def training_crop(
     The jitter (angle, offset, scale) covers what the detector's rough mask gets wrong; the
     window slides along the seam past its ends so the refiner learns where a seam stops. With
     probability ``line_p`` the crop follows one of the image's ``lines`` instead (hard
-    negatives, or the seam itself when the line is the seam's edge). With no seam (negatives,
-    10 % of samples anyway) the crop lies at a random place and angle.
+    negatives, or the seam itself when the line is the seam's edge); on an image without a seam
+    it does so with probability ``NO_SEAM_LINE_P`` too. Otherwise with no seam (negatives, 10 %
+    of samples anyway) the crop lies at a random place and angle.
     """
     h, w = image.shape[:2]
     union = masks.max(0) if len(masks) else np.zeros((h, w), np.uint8)
     scale = float(np.exp(rng.uniform(math.log(0.75), math.log(1.35))))
     axis = None
-    if lines and rng.random() < line_p:
+    # an image without a seam teaches only where its false seams lie: along its lines
+    if lines and (rng.random() < line_p or (not len(masks) and rng.random() < NO_SEAM_LINE_P)):
         axis = lines[int(rng.integers(len(lines)))]
     elif len(masks) and rng.random() > 0.1:
         axis = axis_from_mask(masks[int(rng.integers(len(masks)))])

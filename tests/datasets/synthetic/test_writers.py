@@ -107,3 +107,30 @@ def test_cli_bad_out_is_one_line_exit_2(tmp_path: Path, capsys) -> None:
     assert main(["synth", "wrist", str(f), "--n", "1"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) >= 1 and "a_file" in err[-1] and "existing file" in err[-1]
+
+
+def test_wrist_fractions_change_the_mix_not_the_draws(tmp_path: Path) -> None:
+    from app.cli import main
+
+    # every image cleaned: no annotations, each image recorded as a negative
+    assert main(["synth", "wrist", str(tmp_path / "neg"), "--n", "2", "--negatives", "1"]) == 0
+    coco = json.loads((tmp_path / "neg" / "annotations.json").read_text())
+    assert coco["annotations"] == [] and all(im["negative"] for im in coco["images"])
+    assert coco["info"]["negative_fraction"] == 1.0
+    # the default fractions give the default set, draw for draw
+    _, a, rec_a = wrist_sample(5, 1)
+    _, b, rec_b = wrist_sample(5, 1, negative_fraction=0.15, partly_cleaned_fraction=0.12)
+    assert np.array_equal(a.image, b.image) and rec_a["negative"] == rec_b["negative"]
+    # every seam half-cleaned
+    _, _, rec = wrist_sample(5, 1, negative_fraction=0.0, partly_cleaned_fraction=1.0)
+    assert rec["partly_cleaned"] and not rec["never_flashed"]
+
+
+@pytest.mark.parametrize("flag", ["--negatives", "--partly-cleaned"])
+def test_cli_wrist_fraction_out_of_range_is_exit_2(tmp_path: Path, capsys, flag: str) -> None:
+    from app.cli import main
+
+    assert main(["synth", "wrist", str(tmp_path / "x"), "--n", "1", flag, "1.5"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "fraction" in err and "1.5" in err
+    assert not (tmp_path / "x").exists()  # nothing half-written
