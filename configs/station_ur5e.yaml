@@ -29,8 +29,21 @@ segmenter:
   device: auto
 cycle:
   max_passes: 3
+  min_locate_confidence: 0.3
+  min_seam_score: null        # the model's operating threshold (models/weights/seam.json)
+  view_height_m: 0.25         # wrist camera above the top face: ~0.28 mm/px
 cleaning:
-  speed_m_s: 0.02
+  speed_m_s: 0.02             # start slow on a real cell; the sim runs 0.03
+  spacing_m: 0.002
+  lead_in_m: 0.006
+  lead_out_m: 0.006
+  pass_depths_m: [0.0]        # one pass flush with the top face
+  approach_height_m: 0.03
+  # The vision centerline's noise sets the planner's smoothing; waypoints stay this close to
+  # the smoothed centerline. Raise both if the real wrist camera is coarser than 0.3 mm/px.
+  centerline_noise_m: 0.00005
+  path_tolerance_m: 0.00005
+  heading: hold               # a round spindle keeps the wrist's heading; a blade: travel
 tasks:
   # The order gives the profile: height of its top face above the table and its width (m).
   - {frame_id: 0, corner_index: 0, profile_height_m: 0.0828, profile_width_m: 0.1095}

@@ -27,3 +27,21 @@ def test_seam_gate_from_the_config_wins() -> None:
 
 def test_seam_gate_without_a_model_threshold() -> None:
     assert _station(CycleConfig(), object()).settings().min_seam_score == 0.5
+
+
+def test_shipped_station_configs_parse_and_agree_on_the_cleaning_geometry() -> None:
+    from pathlib import Path
+
+    from app.config import load_config
+    from app.station_config import StationConfig
+
+    root = Path(__file__).resolve().parents[2] / "configs"
+    sim = load_config(root / "station_sim.yaml", StationConfig)
+    real = load_config(root / "station_ur5e.yaml", StationConfig)
+    assert real.robot.type == "ur_rtde" and sim.robot.type == "sim"
+    # the real template spells out what the sim was measured with, except its own speed
+    differs = {"speed_m_s"}
+    for key, value in sim.cleaning.model_dump().items():
+        if key not in differs:
+            assert getattr(real.cleaning, key) == value, key
+    assert real.cycle == sim.cycle
