@@ -1,6 +1,6 @@
 """seampath train — train the seam segmenter (Mask R-CNN detector + full-resolution refiner).
 
-  seampath train --data DIR [--val DIR] --out RUN_DIR [--init W] [--minutes M]
+  seampath train --data DIR [DIR ...] [--val DIR] --out RUN_DIR [--init W] [--minutes M]
                  [--device auto|cpu|cuda] [--resume] [--config configs/train_seam.yaml]
 
 Data sets: COCO, VIA or LabelMe JSON (detected from the content). RUN_DIR gets checkpoint.pt
@@ -16,7 +16,12 @@ import sys
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--data", required=True, help="training data set directory")
+    parser.add_argument(
+        "--data",
+        required=True,
+        nargs="+",
+        help="training data set directory (several: trained on together)",
+    )
     parser.add_argument("--val", help="validation data set directory (metrics.json)")
     parser.add_argument("--out", required=True, help="run directory")
     parser.add_argument("--init", help="initial weights (a seampath checkpoint) to fine-tune")

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -318,6 +318,22 @@ def _load_json(path: Path) -> Any:
         return json.loads(path.read_text())
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: expected JSON, could not parse it ({exc})") from None
+
+
+def load_datasets(paths: list[str | os.PathLike[str]]) -> SeamDataset:
+    """Several data sets as one (e.g. an engineer's labelled images plus a synthetic set),
+    image ids renumbered in order; the first set's root names the whole."""
+    if not paths:
+        raise InputError("data: expected at least one data set directory, got none")
+    sets = [load_dataset(p) for p in paths]
+    if len(sets) == 1:
+        return sets[0]
+    samples: list[Sample] = []
+    for ds in sets:
+        for smp in ds.samples:
+            samples.append(replace(smp, image_id=len(samples) + 1))
+    formats = sorted({ds.format for ds in sets})
+    return SeamDataset(sets[0].root, "+".join(formats), samples)
 
 
 def load_dataset(path: str | os.PathLike[str]) -> SeamDataset:

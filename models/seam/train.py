@@ -49,7 +49,7 @@ from models.seam.checkpoint import (
     load_state_checked,
     save_checkpoint,
 )
-from models.seam.data import SeamDataset, load_dataset
+from models.seam.data import SeamDataset, load_dataset, load_datasets
 from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter, detector_input, resolve_device
 from models.seam.refine import (
     Axis,
@@ -662,7 +662,7 @@ def _dist_barrier(world: int) -> None:
 
 
 def train(
-    data: str | Path,
+    data: str | Path | list[str | Path],
     out: str | Path,
     *,
     val: str | Path | None = None,
@@ -674,11 +674,12 @@ def train(
     command: str = "",
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Train and validate; returns the metrics written to ``out/metrics.json``."""
+    """Train (on one data set or several together) and validate; returns the metrics written to
+    ``out/metrics.json``."""
     cfg = config or TrainConfig()
     trainer = Trainer(
         cfg,
-        load_dataset(data),
+        load_datasets(list(data) if isinstance(data, list) else [data]),
         Path(out),
         val=load_dataset(val) if val is not None else None,
         minutes=minutes,

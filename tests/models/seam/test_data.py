@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from app.errors import InputError
-from models.seam.data import encode_mask, load_dataset
+from models.seam.data import encode_mask, load_dataset, load_datasets
 
 
 def _square_image(root: Path, name: str = "a.png") -> Path:
@@ -131,3 +131,19 @@ def test_not_a_data_set(tmp_path: Path) -> None:
     (tmp_path / "annotations.json").write_text("{not json")
     with pytest.raises(InputError, match="JSON"):
         load_dataset(tmp_path)
+
+
+def test_several_sets_train_as_one(tmp_path: Path, strip_set: Path) -> None:
+    _square_image(tmp_path / "c")
+    coco = _coco(tmp_path / "c", [POLY])
+    merged = load_datasets([strip_set, coco])
+    assert len(merged) == 7 and merged.format == "coco"
+    assert [s.image_id for s in merged.samples] == list(range(1, 8))  # renumbered, unique
+    assert merged.samples[-1].path == coco / "images" / "a.png"
+    gt = merged.coco_ground_truth()
+    assert len({im["id"] for im in gt["images"]}) == 7
+    assert load_datasets([coco]).samples[0].image_id == 1
+    with pytest.raises(InputError, match="at least one"):
+        load_datasets([])
+    with pytest.raises(InputError, match="none"):
+        load_datasets([coco, tmp_path / "none"])
