@@ -10,6 +10,10 @@ stopped (training resumes from its checkpoint):
 3. stage 2: configs/train_seam_continue.yaml from stage 1's weights for ``--stage2-minutes`` on
    ``--stage2-train-n`` images (the same seed, so stage 1's images are among them), with the
    refiner's hard negatives; ``--stage2-minutes 0`` ships stage 1;
+3b. stage 3: configs/train_seam_refiner.yaml (the refiner alone) from stage 2's weights for
+   ``--stage3-minutes`` on stage 2's images plus a hard set of ``--hard-n`` images with many
+   cleaned corners and imperfect passes (knife traces: the false seam the model confused most);
+   ``--stage3-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -34,11 +38,14 @@ WEIGHTS = REPO / "models" / "weights" / "seam.pt"
 MANIFEST = WEIGHTS.with_suffix(".json")
 CONFIG = REPO / "configs" / "train_seam.yaml"
 CONFIG_STAGE2 = REPO / "configs" / "train_seam_continue.yaml"
+CONFIG_STAGE3 = REPO / "configs" / "train_seam_refiner.yaml"
+HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
 
 
-def _complete(path: Path, n: int, seed: int) -> bool:
-    """True when ``path`` holds the set of ``n`` images drawn with ``seed`` (its marker file)."""
+def _complete(path: Path, n: int, seed: int, mix: dict[str, float] | None = None) -> bool:
+    """True when ``path`` holds the set of ``n`` images drawn with ``seed`` and the fractions
+    ``mix`` (its marker file)."""
     marker = path / "seampath_set.json"
     if not (marker.is_file() and (path / "annotations.json").is_file()):
         return False
@@ -46,19 +53,21 @@ def _complete(path: Path, n: int, seed: int) -> bool:
         info = json.loads(marker.read_text())
     except ValueError:
         return False
-    return info.get("n") == n and info.get("seed") == seed
+    return info.get("n") == n and info.get("seed") == seed and info.get("mix") == mix
 
 
-def make_set(path: Path, n: int, seed: int) -> Path:
-    """Render a wrist set unless the same one is already there (so a rerun resumes)."""
+def make_set(path: Path, n: int, seed: int, mix: dict[str, float] | None = None) -> Path:
+    """Render a wrist set unless the same one is already there (so a rerun resumes). ``mix``:
+    ``negative_fraction`` / ``partly_cleaned_fraction`` other than the generator's defaults."""
     from app.io_utils import write_json
     from datasets.synthetic.wrist_set import write_wrist_set
 
-    if not _complete(path, n, seed):
+    if not _complete(path, n, seed, mix):
         if path.exists():
             shutil.rmtree(path)
-        write_wrist_set(path, n=n, seed=seed)
-        write_json(path / "seampath_set.json", {"n": n, "seed": seed, "generator": GENERATOR})
+        write_wrist_set(path, n=n, seed=seed, **(mix or {}))
+        marker = {"n": n, "seed": seed, "generator": GENERATOR, "mix": mix}
+        write_json(path / "seampath_set.json", marker)
     return path
 
 
@@ -95,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-n", type=int, default=150, help="stage 1 training images")
     parser.add_argument("--stage2-minutes", type=float, default=90.0)
     parser.add_argument("--stage2-train-n", type=int, default=500)
+    parser.add_argument("--stage3-minutes", type=float, default=80.0)
+    parser.add_argument("--hard-n", type=int, default=300, help="stage 3's hard images")
+    parser.add_argument("--hard-seed", type=int, default=505)
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -131,7 +143,9 @@ def main(argv: list[str] | None = None) -> int:
         if k not in ("out", "no_ship", "note")
     )
 
-    def _stage(run: Path, train_set: Path, config: Path, minutes: float, init: Path | None) -> None:
+    def _stage(
+        run: Path, train_set: Path | list[Path], config: Path, minutes: float, init: Path | None
+    ) -> None:
         if (run / "model.pt").is_file() and (run / "metrics.json").is_file():
             return
         resume = (run / "checkpoint.pt").is_file()
@@ -156,6 +170,13 @@ def main(argv: list[str] | None = None) -> int:
         _stage(run2, data["train2"], CONFIG_STAGE2, args.stage2_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE2.relative_to(REPO)), "run": run2})
         run = run2
+    if args.stage3_minutes > 0:
+        data["hard"] = make_set(root / "hard", args.hard_n, args.hard_seed, HARD_MIX)
+        sets = [data.get("train2", data["train"]), data["hard"]]
+        run3 = args.out / "run3"
+        _stage(run3, sets, CONFIG_STAGE3, args.stage3_minutes, run / "model.pt")
+        stages_run.append({"config": str(CONFIG_STAGE3.relative_to(REPO)), "run": run3})
+        run = run3
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
     training_stages = [
@@ -197,10 +218,11 @@ def main(argv: list[str] | None = None) -> int:
             "generator_sha256": sha256(REPO / "datasets" / "synthetic" / "wrist_set.py"),
             "train": {"images": args.train_n, "seed": args.train_seed},
             "train_stage2": {"images": args.stage2_train_n, "seed": args.train_seed},
+            "hard_stage3": {"images": args.hard_n, "seed": args.hard_seed, **HARD_MIX},
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
         },
-        "minutes": args.minutes + args.stage2_minutes,
+        "minutes": args.minutes + args.stage2_minutes + args.stage3_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")
