@@ -38,6 +38,7 @@ station both edges at once.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -62,6 +63,8 @@ class FastOptions:
     station_px: float = 2.0  # refinement stations along the curve
     step_px: float = 0.5  # sample step along each normal (0.25: the same figures)
     rounds: int = 2  # refinement rounds (each with new normals from the refined curve)
+    light_first: bool = False  # the first round takes plain midpoints (no bump handling)
+    light_station_px: float = 2.0
     tangent_sigma_px: float = 3.0  # smoothing of the curve before taking its tangent
     offset_sigma_px: float = 3.0  # Gaussian smoothing of the centre offsets along the curve
     end_trim: float = 0.6  # widths cut off the ends before they are prolonged again
@@ -79,14 +82,37 @@ class FastOptions:
 _DEFAULTS = FastOptions()
 
 
+def _filter(z: NDArray[np.generic], k: Array) -> NDArray[np.generic]:
+    """Correlation of a 1-D real or complex signal with the odd-length kernel ``k``, ends
+    repeated: one cv2.filter2D over the samples as a one-row image (complex: two channels),
+    a third of what numpy's pad-and-convolve costs on a few hundred samples."""
+    a = np.ascontiguousarray(z)
+    src = a.view(np.float64).reshape(1, len(a), -1)
+    out = cv2.filter2D(src, -1, k.reshape(1, -1), borderType=cv2.BORDER_REPLICATE)
+    res: NDArray[np.generic] = out.reshape(-1).view(a.dtype)
+    return res
+
+
 def _smooth(z: NDArray[np.generic], sigma: float) -> NDArray[np.generic]:
     """Gaussian smoothing of a 1-D real or complex signal, ends repeated (scipy's
-    gaussian_filter1d, mode "nearest", in one convolution: its wrapper costs more than the
-    arithmetic on a few hundred samples)."""
+    gaussian_filter1d, mode "nearest", truncate 4). Short kernels by cv2.filter2D; long ones
+    (the frame over several widths) by numpy's convolve, cheaper there."""
     k = gaussian_kernel(round(float(sigma), 3))
+    if len(k) <= 31:
+        return _filter(z, k)
     r = len(k) // 2
     padded = np.concatenate((z[:1].repeat(r), z, z[-1:].repeat(r)))
     out: NDArray[np.generic] = np.convolve(padded, k, "valid")
+    return out
+
+
+@lru_cache(maxsize=16)
+def _derivative_kernel(sigma: float) -> Array:
+    """The Gaussian of ``sigma`` samples combined with the central difference z[i+1] - z[i-1]:
+    one filter gives the smoothed curve's tangent."""
+    k = gaussian_kernel(sigma)
+    pad = np.zeros(2)
+    out: Array = np.concatenate((pad, k)) - np.concatenate((k, pad))
     return out
 
 
@@ -101,12 +127,15 @@ def _resample(z: CArray, spacing: float) -> CArray:
 
 
 def _unit_tangent(z: CArray, sigma: float) -> CArray:
-    """Unit tangents (central differences) of the polyline smoothed over ``sigma`` samples."""
-    zs = _smooth(z, sigma) if sigma > 0 else z
-    t = np.empty_like(zs)
-    t[1:-1] = zs[2:] - zs[:-2]
-    t[0] = zs[1] - zs[0]
-    t[-1] = zs[-1] - zs[-2]
+    """Unit tangents (central differences) of the polyline smoothed over ``sigma`` samples
+    (at the ends: the difference of the smoothed curve with its end repeated)."""
+    if sigma > 0:
+        t: CArray = _filter(z, _derivative_kernel(round(float(sigma), 3)))
+    else:
+        t = np.empty_like(z)
+        t[1:-1] = z[2:] - z[:-2]
+        t[0] = z[1] - z[0]
+        t[-1] = z[-1] - z[-2]
     out: CArray = t / np.maximum(np.abs(t), 1e-12)
     return out
 
@@ -221,12 +250,19 @@ def _crossings(f: NDArray[np.float32], step: float) -> Array:
     there is none (or column 0 is off the mask)."""
     rows, cols = f.shape
     j = (f < 0.5).argmax(axis=1)  # first sample off the mask (0: none, or off at the start)
-    jj = np.maximum(j, 1) + np.arange(0, rows * cols, cols)
+    jm = np.maximum(j, 1)
+    jj = jm + np.arange(0, rows * cols, cols)
     flat = f.ravel()
-    f0, f1 = flat[jj - 1], flat[jj]
-    d: Array = (jj % cols - 1 + (f0 - 0.5) / np.maximum(f0 - f1, 1e-6)) * step
+    f0 = flat[jj - 1]
+    d: Array = (jm + ((f0 - 0.5) / np.maximum(f0 - flat[jj], 1e-6) - 1.0)) * step
     d[j == 0] = np.nan
     return d
+
+
+def _steps(m: int, o: FastOptions) -> NDArray[np.float32]:
+    """Sample offsets 0, step, ..., m steps along a profile."""
+    out: NDArray[np.float32] = np.arange(m + 1, dtype=np.float32) * np.float32(o.step_px)
+    return out
 
 
 def _trim(z: CArray, count: float) -> CArray:
@@ -281,16 +317,16 @@ def _refine(
     n = len(z)
     normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)  # left normal (v points down)
     m = int(np.ceil(reach / o.step_px))
-    f = _sample(field, z, normal, np.arange(-m, m + 1, dtype=np.float32) * np.float32(o.step_px))
-    # both sides at once: the half-profiles from the station outwards, stacked
-    d = _crossings(np.concatenate((f[:, m:], f[:, m::-1])), o.step_px)
+    # both sides at once: the half-profiles from the station outwards, one row each
+    f = _sample(field, np.concatenate((z, z)), np.concatenate((normal, -normal)), _steps(m, o))
+    d = _crossings(f, o.step_px)
     a1, a2 = d[:n], d[n:]  # distance to the edge along +normal, and along -normal
     if bounds is not None:  # an edge on the image border is the cut, not the strip's edge
         xmin, ymin, xmax, ymax = bounds
         p = np.concatenate((z + normal * a1, z - normal * a2))
         cut = (p.real < xmin) | (p.real > xmax) | (p.imag < ymin) | (p.imag > ymax)
         d[cut] = np.nan
-    on = np.flatnonzero(f[:, m] >= 0.5)  # stations on the mask
+    on = np.flatnonzero(f[:n, 0] >= 0.5)  # stations on the mask
     if len(on) < 4:
         return None
     lo, hi = int(on[0]), int(on[-1]) + 1  # the strip runs from the first to the last
@@ -299,7 +335,7 @@ def _refine(
     width = a1 + a2
     good = np.flatnonzero(np.isfinite(width))
     # (relative to the stations on the mask: a break between pieces has none)
-    if len(good) < max(4, o.min_good_share * np.count_nonzero(f[lo:hi, m] >= 0.5)):
+    if len(good) < max(4, o.min_good_share * np.count_nonzero(f[lo:hi, 0] >= 0.5)):
         return None
     # Judge bumps in a frame that cannot follow them: the edges' offsets from the stations
     # smoothed over a few widths (the stations themselves may have been pulled towards a
@@ -346,6 +382,58 @@ def _refine(
             new = _hermite_gaps(new, ok, w_st, 1.0, o.break_margin_widths)
         else:
             new = _hermite_gaps(new, ok, w_st)
+    return new, width[good]
+
+
+def _light_refine(
+    curve: CArray,
+    field: NDArray[np.float32],
+    reach: float,
+    o: FastOptions,
+    bounds: tuple[float, float, float, float] | None,
+    pieces: bool = False,
+) -> tuple[CArray, Array] | None:
+    """A first round that only has to give the next one its stations and normals: plain
+    midpoints of the two edges, no bump handling (the full round judges bumps in a frame
+    smoothed over several widths, which a blob's pull on these stations does not move)."""
+    h = o.light_station_px
+    z = _resample(curve, h)
+    n = len(z)
+    normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)
+    m = int(np.ceil(reach / o.step_px))
+    f = _sample(field, np.concatenate((z, z)), np.concatenate((normal, -normal)), _steps(m, o))
+    d = _crossings(f, o.step_px)
+    if bounds is not None:
+        xmin, ymin, xmax, ymax = bounds
+        p = np.concatenate((z, z)) + np.concatenate((normal, -normal)) * d
+        d[(p.real < xmin) | (p.real > xmax) | (p.imag < ymin) | (p.imag > ymax)] = np.nan
+    on = np.flatnonzero(f[:n, 0] >= 0.5)
+    if len(on) < 4:
+        return None
+    lo, hi = int(on[0]), int(on[-1]) + 1
+    z, normal = z[lo:hi], normal[lo:hi]
+    a1, a2 = d[lo:hi], d[n + lo : n + hi]
+    n = hi - lo
+    width = a1 + a2
+    good = np.flatnonzero(np.isfinite(width))
+    if len(good) < max(4, o.min_good_share * len(on)):
+        return None
+    w_med = _median(width[good])
+    offset = 0.5 * (a1 - a2)
+    offset[width < o.min_width_share * w_med] = np.nan
+    ok = np.flatnonzero(np.isfinite(offset))
+    if len(ok) < 4:
+        return None
+    idx = np.arange(n, dtype=np.float64)
+    at_ok = ok.astype(np.float64)
+    offset = _smooth(np.interp(idx, at_ok, offset[ok]), o.offset_sigma_px / h)
+    new: CArray = z + normal * offset
+    if len(ok) < n:
+        new = np.interp(idx, at_ok, new[ok])
+        if pieces:
+            new = _hermite_gaps(new, ok, w_med / h, 1.0, o.break_margin_widths)
+        else:
+            new = _hermite_gaps(new, ok, w_med / h)
     return new, width[good]
 
 
@@ -455,7 +543,11 @@ def _centerline(
         grow = (o.end_trim + 0.5) * width + o.reach_margin_px
         d = _ends_dir(curve, 2 if k == 0 else look)
         curve = np.concatenate(([curve[0] + d[0] * grow], curve, [curve[-1] + d[1] * grow]))
-        res = _refine(curve, field, o.reach * width + o.reach_margin_px, o, bounds, pieces)
+        reach = o.reach * width + o.reach_margin_px
+        if k == 0 and o.light_first and o.rounds > 1:
+            res = _light_refine(curve, field, reach, o, bounds, pieces)
+        else:
+            res = _refine(curve, field, reach, o, bounds, pieces)
         if res is None:
             return None
         curve, widths = res
@@ -464,11 +556,10 @@ def _centerline(
     curve = _trim(curve, o.end_trim * width / o.station_px)
     d = _ends_dir(curve, look)
     m = int(np.ceil((2.0 * width + 6.0) / o.step_px))
-    f = _sample(
-        field, curve[[0, -1]], d, np.arange(m + 1, dtype=np.float32) * np.float32(o.step_px)
-    )
-    reach = np.nan_to_num(_crossings(f, o.step_px))
-    tips = np.array([curve[0], curve[-1]]) + d * reach
+    f = _sample(field, curve[[0, -1]], d, _steps(m, o))
+    reach = _crossings(f, o.step_px)
+    reach[reach != reach] = 0.0  # no crossing within reach: the tip stays where it is
+    tips = curve[[0, -1]] + d * reach
     line = _resample(np.concatenate(([tips[0]], curve, [tips[1]])), spacing_px) + (x0 + 1j * y0)
     out: Array = line.view(np.float64).reshape(-1, 2)
     return out, width

@@ -39,6 +39,7 @@ from shapely.geometry import LineString
 from app.errors import InputError, NothingFoundError
 from app.vision.seam_contour import Component, Outline, binarize, components, outline
 from app.vision.seam_ends import farthest_pair
+from app.vision.seam_fastpath import JoinRules, fast_seam_centerline
 from app.vision.smoothing import gaussian_kernel
 
 Array = NDArray[np.float64]
@@ -773,8 +774,6 @@ def centerline_from_mask(
     bridged = None
     fast = None
     if opts.fast:
-        from app.vision.seam_fastpath import JoinRules, fast_seam_centerline
-
         rules = JoinRules(
             gap_px=opts.join_gap_px,
             long_gap_px=opts.join_long_gap_px,
