@@ -71,6 +71,10 @@ class CycleSettings:
     seam_corridor_m: float = 0.008  # detections must lie this close to the located seam line
     residual_fraction: float = 0.25  # after a pass, pieces shorter than this x miter are leftovers
     residual_lane_m: float = 0.004  # leftovers wider across the seam get one cut per lane
+    # After a pass, the segmenter also looks along the located seam line itself (its
+    # ``along_line``, where it has one) and pieces scoring at least this count as flash left:
+    # slivers a pass leaves are too short for the whole-seam detector. None: not done.
+    min_leftover_score: float | None = None
     approach_joint_speed: float = 1.0  # rad/s
     approach_joint_accel: float = 1.4  # rad/s^2
 
@@ -425,11 +429,18 @@ class CleaningCycle:
         frame = self.station.wrist_camera.capture()
         base_from_flange = self.station.robot.state().base_from_flange
         t0 = self.clock()
+        segmenter = self.station.segmenter
         detections = [
-            d
-            for d in self.station.segmenter.predict(frame.image)
-            if d.score >= self.settings.min_seam_score
+            d for d in segmenter.predict(frame.image) if d.score >= self.settings.min_seam_score
         ]
+        camera = self.station.wrist_camera.model
+        base_from_camera = base_from_flange @ camera.flange_from_camera
+        leftovers = []
+        gate = self.settings.min_leftover_score
+        if record.passes and gate is not None and hasattr(segmenter, "along_line"):
+            ends = self._seam_line_px(task, ctx["corner"], ctx["direction"], base_from_camera)
+            if ends is not None:
+                leftovers = [d for d in segmenter.along_line(frame.image, *ends) if d.score >= gate]
         inspection: dict[str, Any] = {
             "pass": record.passes,
             "segment_s": round(self.clock() - t0, 4),
@@ -437,9 +448,13 @@ class CleaningCycle:
                 {"score": float(d.score), "box": [float(v) for v in d.box]} for d in detections
             ],
         }
+        if leftovers:
+            inspection["leftovers_along_line"] = [
+                {"score": float(d.score), "area_px": int(np.count_nonzero(d.mask))}
+                for d in leftovers
+            ]
+            detections = detections + leftovers
         record.inspections.append(inspection)
-        camera = self.station.wrist_camera.model
-        base_from_camera = base_from_flange @ camera.flange_from_camera
         seam_mask, off_line = self._on_seam_line(
             detections, camera, base_from_camera, task, ctx["corner"], ctx["direction"]
         )
@@ -515,6 +530,30 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["cuts_base"] = cuts
         return Phase.PLAN
+
+    def _seam_line_px(
+        self,
+        task: CornerTask,
+        corner: NDArray[np.float64],
+        direction: NDArray[np.float64],
+        base_from_camera: NDArray[np.float64],
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+        """The located miter (plus the view margin past each end) in the wrist image, px; None
+        when it does not project in front of the camera."""
+        camera = self.station.wrist_camera.model
+        miter = task.profile_width_m * np.sqrt(2.0)
+        margin = self.settings.view_margin_m
+        z = task.profile_height_m
+        ends = np.array(
+            [
+                [*(corner[:2] - direction[:2] * margin), z],
+                [*(corner[:2] + direction[:2] * (miter + margin)), z],
+            ]
+        )
+        px = np.asarray(camera.project(transform_points(invert(base_from_camera), ends)))
+        if not np.all(np.isfinite(px)) or np.linalg.norm(px[1] - px[0]) < 1.0:
+            return None
+        return px[0], px[1]
 
     def _on_seam_line(
         self,

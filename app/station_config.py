@@ -67,6 +67,9 @@ class CycleConfig(Config):
     # null: the seam model's own operating threshold (score_threshold in its manifest, chosen
     # on a tuning set); the oracle segmenter's masks score 1
     min_seam_score: float | None = Field(None, ge=0, le=1)
+    # After a pass, pieces the segmenter finds along the located seam line itself (the
+    # refiner's look along it, mean probability) at or above this are flash left; null: off.
+    min_leftover_score: float | None = Field(None, ge=0, le=1)
     # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
     view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
     max_direction_error_deg: float = Field(20.0, gt=0, le=90)

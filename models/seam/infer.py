@@ -26,7 +26,16 @@ from torch import nn
 from app.errors import InputError
 from models.seam.build import build_segmenter
 from models.seam.checkpoint import load_checkpoint, load_state_checked
-from models.seam.refine import RefinerConfig, RefinerNet, box_axes, elongation, refine_mask
+from models.seam.refine import (
+    Axis,
+    RefinerConfig,
+    RefinerNet,
+    box_axes,
+    elongation,
+    frame_for_axis,
+    refine_mask,
+    run_frame,
+)
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parents[1] / "weights" / "seam.pt"
 
@@ -256,3 +265,43 @@ class SeamSegmenter:
             dets.append(Detection(mask, score, mask_box(mask)))
         kept = _mask_nms([d.mask for d in dets], float(inf["nms_iou"]))
         return [dets[i] for i in kept]
+
+    @torch.no_grad()
+    def along_line(
+        self,
+        image_bgr: np.ndarray,
+        start_px: tuple[float, float] | np.ndarray,
+        end_px: tuple[float, float] | np.ndarray,
+        *,
+        min_area_px: int = 12,
+    ) -> list[Detection]:
+        """Flash along a line already known to hold the seam (the one the cycle just cut),
+        one detection per connected piece, scored by the refiner's mean probability over it,
+        best first.
+
+        Why: what a pass leaves is slivers and specks. The detector, trained on whole seams,
+        often proposes none of them, and ``refined_score``'s length factor would gate out any
+        it did. Here the refiner looks along the whole line (its crop spans the line across the
+        image, +-``crop_height / 2`` px to each side), as in its first pass."""
+        if self.refiner is None:
+            return []
+        h, w = image_bgr.shape[:2]
+        p0 = np.asarray(start_px, dtype=np.float64)
+        p1 = np.asarray(end_px, dtype=np.float64)
+        length = float(np.linalg.norm(p1 - p0))
+        if not (np.all(np.isfinite(p0)) and np.all(np.isfinite(p1))) or length < 1.0:
+            raise InputError(f"along_line: expected two distinct finite points, got {p0}, {p1}")
+        d = (p1 - p0) / length
+        c = (p0 + p1) / 2
+        axis = Axis(float(c[0]), float(c[1]), float(d[0]), float(d[1]), -length / 2, length / 2)
+        frame = frame_for_axis(axis, w, h, self.refiner_cfg, full_line=True)
+        prob = run_frame(self.refiner_runner(), image_bgr, frame, self.device)
+        mask = (prob > self.refiner_cfg.threshold).astype(np.uint8)
+        n, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        dets = []
+        for k in range(1, n):
+            if stats[k, cv2.CC_STAT_AREA] < min_area_px:
+                continue
+            piece = labels == k
+            dets.append(Detection(piece, float(prob[piece].mean()), mask_box(piece)))
+        return sorted(dets, key=lambda det: -det.score)

@@ -242,12 +242,13 @@ def box_axes(box: tuple[float, float, float, float]) -> list[Axis]:
     return axes
 
 
-def _run_frame(
+def run_frame(
     net: Callable[[torch.Tensor], torch.Tensor],
     image: np.ndarray,
     frame: CropFrame,
     device: torch.device | str,
 ) -> np.ndarray:
+    """The refiner's probabilities over one crop frame, pasted back into the image: float32[H, W]."""
     h, w = image.shape[:2]
     crop = sample_crop(image, frame)
     x = torch.from_numpy(crop).to(device).permute(2, 0, 1)[None].float()
@@ -282,7 +283,7 @@ def refine_mask(
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
     best_prob, best_mass = None, 0.0
     for axis in first:
-        prob_img = _run_frame(net, image, frame_for_axis(axis, w, h, cfg, full_line=True), device)
+        prob_img = run_frame(net, image, frame_for_axis(axis, w, h, cfg, full_line=True), device)
         mass = float(prob_img[prob_img > cfg.threshold].sum())
         if mass > best_mass:
             best_prob, best_mass = prob_img, mass
@@ -295,7 +296,7 @@ def refine_mask(
         if axis is None:
             break
         frame = frame_for_axis(axis, w, h, cfg, full_line=full_line_passes)
-        prob_img = _run_frame(net, image, frame, device)
+        prob_img = run_frame(net, image, frame, device)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0

@@ -337,3 +337,40 @@ def test_the_wrist_view_holds_the_whole_miter_and_its_margins(width, higher) -> 
     ends = np.array([[*(corner[:2] + d * s), 0.08] for s in (-0.007, miter + 0.007)])
     px = WRIST.project(transform_points(invert(base_from_camera), ends))
     assert np.all(px >= 0) and np.all(px <= [639, 479])
+
+
+def _with_look_along(station: ScriptedStation, pieces: list[list[Detection]]) -> list:
+    calls: list = []
+
+    def along_line(image, start, end):
+        calls.append((np.asarray(start), np.asarray(end)))
+        return pieces.pop(0)
+
+    station.segmenter.along_line = along_line
+    return calls
+
+
+def test_a_sliver_only_the_look_along_the_line_sees_gets_a_leftover_pass() -> None:
+    sliver = np.zeros((480, 640), np.uint8)
+    sliver[236:238, 400:420] = 1
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], [], []])
+    calls = _with_look_along(station, [[Detection(sliver, 0.9)], []])
+    record = run(station, min_leftover_score=0.8)
+    assert record.status == "clean" and record.passes == 2
+    assert record.inspections[1]["leftovers_along_line"] == [{"score": 0.9, "area_px": 40}]
+    assert record.inspections[1].get("residual") is True
+    assert len(calls) == 2  # after each pass, never on the first look
+    start, end = calls[0]
+    # the located seam runs along the image's x axis through the middle row (see Robot.state)
+    assert abs(start[1] - 239.5) < 2 and abs(end[1] - 239.5) < 2 and end[0] - start[0] > 300
+
+
+@pytest.mark.parametrize("gate", [None, 0.95])
+def test_the_look_along_the_line_is_gated(gate: float | None) -> None:
+    sliver = np.zeros((480, 640), np.uint8)
+    sliver[236:238, 400:420] = 1
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], []])
+    calls = _with_look_along(station, [[Detection(sliver, 0.9)]])
+    record = run(station, min_leftover_score=gate)
+    assert record.status == "clean" and record.passes == 1
+    assert len(calls) == (0 if gate is None else 1)
