@@ -63,8 +63,6 @@ class FastOptions:
     station_px: float = 2.0  # refinement stations along the curve
     step_px: float = 0.5  # sample step along each normal (0.25: the same figures)
     rounds: int = 2  # refinement rounds (each with new normals from the refined curve)
-    light_first: bool = False  # the first round takes plain midpoints (no bump handling)
-    light_station_px: float = 2.0
     tangent_sigma_px: float = 3.0  # smoothing of the curve before taking its tangent
     offset_sigma_px: float = 3.0  # Gaussian smoothing of the centre offsets along the curve
     end_trim: float = 0.6  # widths cut off the ends before they are prolonged again
@@ -156,15 +154,40 @@ def _field(
     w_img, h_img = size
     sx0, sy0 = max(x0, 0), max(y0, 0)
     sx1, sy1 = min(x0 + crop.shape[1], w_img), min(y0 + crop.shape[0], h_img)
-    sub = crop[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0].astype(np.float32)
+    sub = crop[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0]
     if sigma > 0:
-        sub = cv2.GaussianBlur(sub, (0, 0), sigma, borderType=cv2.BORDER_REPLICATE)
+        # cv2.GaussianBlur's kernel (+-4 sigma) in one separable pass from the 0/1 bytes
+        # straight to float32: half the cost of converting first and blurring the floats
+        k = gaussian_kernel(round(float(sigma), 3))
+        sub = cv2.sepFilter2D(sub, cv2.CV_32F, k, k, borderType=cv2.BORDER_REPLICATE)
+    else:
+        sub = sub.astype(np.float32)
     if sub.shape == crop.shape:
         out: NDArray[np.float32] = sub
         return out
     field = np.zeros(crop.shape, np.float32)
     field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
     return field
+
+
+def _ends(pix: Array) -> tuple[complex, complex, float]:
+    """The farthest pair of a pixel set (row by row, as cv2.findNonZero gives them) as
+    complex points, and their distance. It is a pair of the hull's vertices, and the hull
+    of a pixel set is the hull of each row's two extremes: a few hundred points, not
+    thousands. A strip's hull has a few dozen vertices: all their pairs are compared at
+    once (seam_ends.farthest_pair's calipers for a large hull)."""
+    ys = pix[:, 1]
+    first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
+    ext = pix[np.concatenate(([0], first - 1, first, [len(pix) - 1]))]
+    hull = cv2.convexHull(ext.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+    if len(hull) > 256:
+        i, j, dist = farthest_pair(hull)
+        return complex(*hull[i]), complex(*hull[j]), dist
+    hz = hull.view(np.complex128).ravel()
+    d = np.abs(hz[:, None] - hz)
+    k = int(d.argmax())
+    i, j = divmod(k, len(hz))
+    return complex(hz[i]), complex(hz[j]), float(d.flat[k])
 
 
 def _coarse(pix: Array, o: FastOptions, pieces: bool = False) -> tuple[CArray, float] | None:
@@ -174,27 +197,20 @@ def _coarse(pix: Array, o: FastOptions, pieces: bool = False) -> tuple[CArray, f
     Returns the coarse curve (complex, crop coordinates) and the bins' median extent across
     the axis (the strip's width over the cosine of its angle to the axis, plus a pixel).
     ``pieces``: the pixels of several pieces in line; bins in their gaps are interpolated."""
-    n = len(pix)
-    # The farthest pair of the pixels is a pair of their hull's vertices, and the hull of a
-    # pixel set is the hull of each row's two extremes: a few hundred points, not thousands.
-    ys = pix[:, 1]
-    first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
-    ext = np.concatenate(([0], first - 1, first, [n - 1]))
-    i, j, dist = farthest_pair(pix[ext])
+    a, far, dist = _ends(pix)
     if dist < 2 * o.bin_px:
         return None
     z = pix.view(np.complex128).ravel()
-    a = z[ext[i]]
-    u = (z[ext[j]] - a) / dist
+    u = (far - a) / dist
     w = (z - a) * u.conjugate()  # real: along the axis, imag: across it
     n_bins = int(dist // o.bin_px) + 1
-    b = (w.real * (1.0 / o.bin_px)).astype(np.int64)  # >= 0: a is an end of the farthest pair
+    b = (w.real * (1.0 / o.bin_px)).astype(np.int32)  # >= 0: a is an end of the farthest pair
     np.minimum(b, n_bins - 1, out=b)
     # one sort orders the pixels by bin, then across: key = bin * big + across in 1/8 px
     low = w.imag.min()
-    q = ((w.imag - low) * 8.0).astype(np.int64)
+    q = ((w.imag - low) * 8.0).astype(np.int32)
     big = int(q.max()) + 1
-    key = b * big + q
+    key = b * np.int32(big) + q  # int32: a bin count times 8 extents is far below 2**31
     key.sort()
     counts = np.bincount(b, minlength=n_bins)
     have = counts > 0
@@ -233,13 +249,12 @@ def _sample(
     field: NDArray[np.float32], z: CArray, direction: CArray, steps: NDArray[np.float32]
 ) -> NDArray[np.float32]:
     """The field at ``z[i] + direction[i] * steps[j]`` (bilinear, 0 outside): one remap for
-    all rows. The maps are built in float32, what remap takes."""
-    zx, zy = z.real.astype(np.float32), z.imag.astype(np.float32)
-    dx, dy = direction.real.astype(np.float32), direction.imag.astype(np.float32)
-    map_x = zx[:, None] + dx[:, None] * steps
-    map_y = zy[:, None] + dy[:, None] * steps
+    all rows. The positions are built as complex64, which are the (x, y) float32 pairs of
+    remap's one-map form: one broadcast for both coordinates."""
+    grid = z.astype(np.complex64)[:, None] + direction.astype(np.complex64)[:, None] * steps
+    xy = grid.view(np.float32).reshape(grid.shape[0], grid.shape[1], 2)
     out: NDArray[np.float32] = cv2.remap(
-        field, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
+        field, xy, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT
     )
     return out
 
@@ -281,19 +296,21 @@ def _ends_dir(z: CArray, look: int) -> CArray:
 
 
 def _running_median(
-    vals: Array, good: NDArray[np.intp], idx: Array, window: float, stride: int
+    vals: Array, good: NDArray[np.intp], n: int, window: float, stride: int
 ) -> Array:
-    """Running medians of the rows of ``vals`` (samples at stations ``good``) over
-    ``window`` samples, taken every ``stride`` samples and interpolated to stations ``idx``."""
+    """Running medians of the rows of ``vals`` (k, n) over ``window`` of the stations
+    ``good``, taken every ``stride`` of them and interpolated to all ``n`` stations."""
     ng = len(good)
     win = min(max(3, int(window) | 1), ng - 1 + ng % 2)
-    starts = np.arange(0, ng - win + 1, stride)
-    if starts[-1] != ng - win:
-        starts = np.append(starts, ng - win)
-    windows = vals[:, starts[:, None] + np.arange(win)]
+    starts = np.arange(0, ng - win + stride, stride)  # the last window ends at the last
+    starts[-1] = ng - win
+    windows = vals[:, good[starts[:, None] + np.arange(win)]]
     med = np.partition(windows, win // 2, axis=-1)[..., win // 2]
     at = good[starts + win // 2].astype(np.float64)
-    out: Array = np.stack([np.interp(idx, at, row) for row in med])
+    idx = np.arange(n, dtype=np.float64)
+    out = np.empty((len(med), n))
+    for row, m in zip(out, med, strict=True):
+        row[:] = np.interp(idx, at, m)
     return out
 
 
@@ -318,117 +335,67 @@ def _refine(
     normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)  # left normal (v points down)
     m = int(np.ceil(reach / o.step_px))
     # both sides at once: the half-profiles from the station outwards, one row each
-    f = _sample(field, np.concatenate((z, z)), np.concatenate((normal, -normal)), _steps(m, o))
-    d = _crossings(f, o.step_px)
-    a1, a2 = d[:n], d[n:]  # distance to the edge along +normal, and along -normal
+    zz, nn = np.concatenate((z, z)), np.concatenate((normal, -normal))
+    f = _sample(field, zz, nn, _steps(m, o))
+    d = _crossings(f, o.step_px)  # distances to the edge along +normal, then along -normal
     if bounds is not None:  # an edge on the image border is the cut, not the strip's edge
         xmin, ymin, xmax, ymax = bounds
-        p = np.concatenate((z + normal * a1, z - normal * a2))
-        cut = (p.real < xmin) | (p.real > xmax) | (p.imag < ymin) | (p.imag > ymax)
-        d[cut] = np.nan
+        p = zz + nn * d
+        d[(p.real < xmin) | (p.real > xmax) | (p.imag < ymin) | (p.imag > ymax)] = np.nan
     on = np.flatnonzero(f[:n, 0] >= 0.5)  # stations on the mask
     if len(on) < 4:
         return None
     lo, hi = int(on[0]), int(on[-1]) + 1  # the strip runs from the first to the last
-    z, normal, a1, a2 = z[lo:hi], normal[lo:hi], a1[lo:hi], a2[lo:hi]
+    z, normal, a1, a2 = z[lo:hi], normal[lo:hi], d[lo:hi], d[n + lo : n + hi]
     n = hi - lo
     width = a1 + a2
-    good = np.flatnonzero(np.isfinite(width))
+    good = np.flatnonzero(width == width)  # both edges found (NaN otherwise)
     # (relative to the stations on the mask: a break between pieces has none)
-    if len(good) < max(4, o.min_good_share * np.count_nonzero(f[lo:hi, 0] >= 0.5)):
-        return None
-    # Judge bumps in a frame that cannot follow them: the edges' offsets from the stations
-    # smoothed over a few widths (the stations themselves may have been pulled towards a
-    # bump: the coarse median leans into a blob).
-    ref = _smooth(z, max(20.0, 3.0 * _median(width[good])) / h)
-    delta = ((z - ref) * normal.conjugate()).real
-    e1, e2 = a1 + delta, a2 - delta  # outward offsets of the two edges from ``ref``
-    # running medians (window ``trend_px``, every ``trend_stride`` stations) of the width
-    # and of both edges over the stations with both edges: bumps are short, so they do not
-    # move them
-    vals = np.stack((width[good], e1[good], e2[good]))
-    idx = np.arange(n, dtype=np.float64)
-    trend = _running_median(vals, good, idx, o.trend_px / h, o.trend_stride)
-    w_trend, t1, t2 = trend
-    # Where the strip is wider than its trend, each edge may stand out beyond its own trend
-    # by at most what the other does plus ``bump_margin_px``: a blob stuck on one side is
-    # cut back to that side's trend, while both sides widening alike (the fin at a corner)
-    # keep their midpoint. Where one edge is missing (the cut, no crossing within reach)
-    # the centre is half the width trend in from the other.
-    b1, b2 = e1 - t1, e2 - t2
-    bump = width - w_trend > o.bump_tol_px  # False where width is NaN
-    c1 = np.where(bump, np.minimum(b1, np.maximum(b2, 0.0) + o.bump_margin_px), b1)
-    c2 = np.where(bump, np.minimum(b2, np.maximum(b1, 0.0) + o.bump_margin_px), b2)
-    offset = 0.5 * ((t1 + c1) - (t2 + c2)) - delta  # NaN unless both edges were found
-    f1, f2 = np.isfinite(a1), np.isfinite(a2)
-    # one edge only (the other is the image border, or out of reach): half the width trend
-    # in from it (no station off the mask comes here: its both edges are NaN)
-    offset = np.where(f1 & ~f2, a1 - 0.5 * w_trend, offset)
-    offset = np.where(f2 & ~f1, 0.5 * w_trend - a2, offset)
-    # A station far narrower than the trend lies on a thread across a break, not on the
-    # strip: dropped, like the stations off the mask.
-    offset[width < o.min_width_share * w_trend] = np.nan
-    ok = np.flatnonzero(np.isfinite(offset))
-    if len(ok) < 4:
-        return None
-    at_ok = ok.astype(np.float64)
-    offset = np.interp(idx, at_ok, offset[ok])
-    offset = _smooth(offset, o.offset_sigma_px / h)
-    new: CArray = z + normal * offset
-    if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
-        new = np.interp(idx, at_ok, new[ok])
-        w_st = _median(width[good]) / h
-        if pieces:
-            new = _hermite_gaps(new, ok, w_st, 1.0, o.break_margin_widths)
-        else:
-            new = _hermite_gaps(new, ok, w_st)
-    return new, width[good]
-
-
-def _light_refine(
-    curve: CArray,
-    field: NDArray[np.float32],
-    reach: float,
-    o: FastOptions,
-    bounds: tuple[float, float, float, float] | None,
-    pieces: bool = False,
-) -> tuple[CArray, Array] | None:
-    """A first round that only has to give the next one its stations and normals: plain
-    midpoints of the two edges, no bump handling (the full round judges bumps in a frame
-    smoothed over several widths, which a blob's pull on these stations does not move)."""
-    h = o.light_station_px
-    z = _resample(curve, h)
-    n = len(z)
-    normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)
-    m = int(np.ceil(reach / o.step_px))
-    f = _sample(field, np.concatenate((z, z)), np.concatenate((normal, -normal)), _steps(m, o))
-    d = _crossings(f, o.step_px)
-    if bounds is not None:
-        xmin, ymin, xmax, ymax = bounds
-        p = np.concatenate((z, z)) + np.concatenate((normal, -normal)) * d
-        d[(p.real < xmin) | (p.real > xmax) | (p.imag < ymin) | (p.imag > ymax)] = np.nan
-    on = np.flatnonzero(f[:n, 0] >= 0.5)
-    if len(on) < 4:
-        return None
-    lo, hi = int(on[0]), int(on[-1]) + 1
-    z, normal = z[lo:hi], normal[lo:hi]
-    a1, a2 = d[lo:hi], d[n + lo : n + hi]
-    n = hi - lo
-    width = a1 + a2
-    good = np.flatnonzero(np.isfinite(width))
     if len(good) < max(4, o.min_good_share * len(on)):
         return None
     w_med = _median(width[good])
-    offset = 0.5 * (a1 - a2)
-    offset[width < o.min_width_share * w_med] = np.nan
-    ok = np.flatnonzero(np.isfinite(offset))
+    # Judge bumps in a frame that cannot follow them: the edges' offsets from the stations
+    # smoothed over a few widths (the stations themselves may have been pulled towards a
+    # bump: the coarse median leans into a blob).
+    ref = _smooth(z, max(20.0, 3.0 * w_med) / h)
+    delta = ((z - ref) * normal.conjugate()).real
+    # the width and both edges' outward offsets from ``ref``, and their running medians
+    # (window ``trend_px``, every ``trend_stride`` stations, over the stations with both
+    # edges): bumps are short, so they do not move them
+    vals = np.empty((3, n))
+    np.add(a1, a2, out=vals[0])
+    np.add(a1, delta, out=vals[1])
+    np.subtract(a2, delta, out=vals[2])
+    trend = _running_median(vals, good, n, o.trend_px / h, o.trend_stride)
+    w_trend = trend[0]
+    # Where the strip is wider than its trend, each edge may stand out beyond its own trend
+    # by at most what the other does plus ``bump_margin_px``: a blob stuck on one side is
+    # cut back to that side's trend, while both sides widening alike (the fin at a corner)
+    # keep their midpoint.
+    b = vals[1:] - trend[1:]
+    bump = width - w_trend > o.bump_tol_px  # False where width is NaN
+    if bump.any():
+        b = np.where(bump, np.minimum(b, np.maximum(b[::-1], 0.0) + o.bump_margin_px), b)
+    offset = 0.5 * ((trend[1] + b[0]) - (trend[2] + b[1])) - delta  # NaN unless both edges
+    if len(good) < n:
+        # one edge only (the other is the image border, or out of reach): half the width
+        # trend in from it (no station off the mask comes here: its both edges are NaN)
+        f1, f2 = a1 == a1, a2 == a2
+        offset = np.where(f1 & ~f2, a1 - 0.5 * w_trend, offset)
+        offset = np.where(f2 & ~f1, 0.5 * w_trend - a2, offset)
+    # A station far narrower than the trend lies on a thread across a break, not on the
+    # strip: dropped, like the stations off the mask.
+    offset[width < o.min_width_share * w_trend] = np.nan
+    ok = np.flatnonzero(offset == offset)
     if len(ok) < 4:
         return None
-    idx = np.arange(n, dtype=np.float64)
-    at_ok = ok.astype(np.float64)
-    offset = _smooth(np.interp(idx, at_ok, offset[ok]), o.offset_sigma_px / h)
-    new: CArray = z + normal * offset
     if len(ok) < n:
+        idx = np.arange(n, dtype=np.float64)
+        at_ok = ok.astype(np.float64)
+        offset = np.interp(idx, at_ok, offset[ok])
+    offset = _smooth(offset, o.offset_sigma_px / h)
+    new: CArray = z + normal * offset
+    if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
         new = np.interp(idx, at_ok, new[ok])
         if pieces:
             new = _hermite_gaps(new, ok, w_med / h, 1.0, o.break_margin_widths)
@@ -544,10 +511,7 @@ def _centerline(
         d = _ends_dir(curve, 2 if k == 0 else look)
         curve = np.concatenate(([curve[0] + d[0] * grow], curve, [curve[-1] + d[1] * grow]))
         reach = o.reach * width + o.reach_margin_px
-        if k == 0 and o.light_first and o.rounds > 1:
-            res = _light_refine(curve, field, reach, o, bounds, pieces)
-        else:
-            res = _refine(curve, field, reach, o, bounds, pieces)
+        res = _refine(curve, field, reach, o, bounds, pieces)
         if res is None:
             return None
         curve, widths = res
@@ -591,13 +555,9 @@ class FastSeam:
 
 def _axis(comp: Component) -> tuple[complex, complex]:
     """A blob's farthest pair of pixels (image coordinates, complex)."""
-    pix = _pixels(comp.crop)
-    ys = pix[:, 1]
-    first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
-    ext = pix[np.concatenate(([0], first - 1, first, [len(pix) - 1]))]
-    i, j, _ = farthest_pair(ext)
-    x0, y0 = comp.origin
-    return complex(ext[i, 0] + x0, ext[i, 1] + y0), complex(ext[j, 0] + x0, ext[j, 1] + y0)
+    a, b, _ = _ends(_pixels(comp.crop))
+    o = complex(*comp.origin)
+    return a + o, b + o
 
 
 def _unit(z: complex) -> complex:

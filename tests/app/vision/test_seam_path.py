@@ -33,12 +33,15 @@ def test_farthest_pair_matches_all_pairs(n: int, aspect: float, seed: int) -> No
 @given(st.integers(400, 900), st.floats(0.5, 2.0), st.integers(0, 2**31 - 1))
 def test_farthest_pair_large_hull_uses_calipers_exactly(n: int, aspect: float, seed: int) -> None:
     """Points on an ellipse: every point is a hull vertex, more than the all-hull-pairs step
-    takes, so the rotating calipers sweep answers; it must agree with all pairs."""
+    takes, so the rotating calipers sweep answers; it must agree with all pairs. To float32
+    rounding: OpenCV takes the hull of the points as float32, and of 500+ points on a
+    100 px ellipse a vertex that close to its neighbours' chord can drop out (hypothesis
+    found n=505, aspect 1.0664, seed 249: 2e-8 px short)."""
     rng = np.random.default_rng(seed)
     angle = np.sort(rng.uniform(0, 2 * np.pi, n))
     pts = np.stack([aspect * 100 * np.cos(angle), 100 * np.sin(angle)], axis=1)
     i, j, d = farthest_pair(pts)
-    assert d == pytest.approx(farthest_pair_brute(pts)[2], abs=1e-9)
+    assert d == pytest.approx(farthest_pair_brute(pts)[2], abs=1e-5)
     assert np.linalg.norm(pts[i] - pts[j]) == pytest.approx(d)
 
 
