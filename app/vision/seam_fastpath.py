@@ -80,37 +80,42 @@ class FastOptions:
 _DEFAULTS = FastOptions()
 
 
-def _filter(z: NDArray[np.generic], k: Array) -> NDArray[np.generic]:
-    """Correlation of a 1-D real or complex signal with the odd-length kernel ``k``, ends
-    repeated: one cv2.filter2D over the samples as a one-row image (complex: two channels),
-    a third of what numpy's pad-and-convolve costs on a few hundred samples."""
-    a = np.ascontiguousarray(z)
-    src = a.view(np.float64).reshape(1, len(a), -1)
-    out = cv2.filter2D(src, -1, k.reshape(1, -1), borderType=cv2.BORDER_REPLICATE)
-    res: NDArray[np.generic] = out.reshape(-1).view(a.dtype)
+def _filter(z: NDArray[np.generic], k: NDArray[np.float32]) -> NDArray[np.generic]:
+    """Correlation of a 1-D real or complex signal with the odd-length kernel ``k`` (1, K),
+    ends repeated: one cv2.filter2D over the samples as a one-row float32 image (complex:
+    two channels). In single precision (1e-4 px on image coordinates, far below what the
+    smoothing is for) OpenCV's vector path takes a third of the time of numpy's
+    pad-and-convolve, and of its own float64 path. Returns float32 / complex64."""
+    single = np.complex64 if z.dtype.kind == "c" else np.float32
+    a = z.astype(single)
+    src = a.view(np.float32).reshape(1, len(a), -1)
+    out = cv2.filter2D(src, -1, k, borderType=cv2.BORDER_REPLICATE)
+    res: NDArray[np.generic] = out.reshape(-1).view(single)
     return res
+
+
+@lru_cache(maxsize=64)
+def _kernel(sigma: float) -> NDArray[np.float32]:
+    """``gaussian_kernel(sigma)`` as a float32 row, for ``_filter``."""
+    out: NDArray[np.float32] = gaussian_kernel(sigma).astype(np.float32).reshape(1, -1)
+    return out
 
 
 def _smooth(z: NDArray[np.generic], sigma: float) -> NDArray[np.generic]:
     """Gaussian smoothing of a 1-D real or complex signal, ends repeated (scipy's
-    gaussian_filter1d, mode "nearest", truncate 4). Short kernels by cv2.filter2D; long ones
-    (the frame over several widths) by numpy's convolve, cheaper there."""
-    k = gaussian_kernel(round(float(sigma), 3))
-    if len(k) <= 31:
-        return _filter(z, k)
-    r = len(k) // 2
-    padded = np.concatenate((z[:1].repeat(r), z, z[-1:].repeat(r)))
-    out: NDArray[np.generic] = np.convolve(padded, k, "valid")
-    return out
+    gaussian_filter1d, mode "nearest", truncate 4), in single precision."""
+    return _filter(z, _kernel(round(float(sigma), 3)))
 
 
 @lru_cache(maxsize=16)
-def _derivative_kernel(sigma: float) -> Array:
+def _derivative_kernel(sigma: float) -> NDArray[np.float32]:
     """The Gaussian of ``sigma`` samples combined with the central difference z[i+1] - z[i-1]:
     one filter gives the smoothed curve's tangent."""
     k = gaussian_kernel(sigma)
     pad = np.zeros(2)
-    out: Array = np.concatenate((pad, k)) - np.concatenate((k, pad))
+    out: NDArray[np.float32] = (
+        (np.concatenate((pad, k)) - np.concatenate((k, pad))).astype(np.float32).reshape(1, -1)
+    )
     return out
 
 
