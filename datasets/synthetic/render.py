@@ -45,6 +45,13 @@ SUBSAMPLES = 3  # per axis, for edge pixels
 _SRGB8_TO_LINEAR = (np.arange(256, dtype=np.float32) / 255.0) ** 2.2
 
 
+# How far a knife trace leans to the trace colour (foils: the white core showing through the
+# scuffed foil; solid colours: a slightly lighter matte band). Subtle on purpose: the trimmed
+# surface is flush and flat, unlike flash, and far less white than the core itself, but on a
+# dark foil it still shows as a light band as wide as the cutter's path.
+KNIFE_TRACE = 0.12
+
+
 def _tone_lut(gamma: float) -> F32:
     """Display value 0..255 for exposure-scaled radiance 0..2 (4096 steps): linear up to 0.85
     of full scale, then a soft shoulder (highlights such as white flash on a dark foil keep
@@ -199,7 +206,9 @@ def _flash_maps(scene: FrameScene) -> list[tuple[F32, F32, F32, F32] | None]:
             continue
         hv = np.where(f.removed, np.float32(0.0), f.height).astype(np.float32)
         gs, gn = np.gradient(hv, f.cell)
-        cleaned = (f.removed & (f.height > FLASH_THRESHOLD_M)).astype(np.float32)
+        # the knife's whole swath, not the flash's outline: where a cutter trims flush it
+        # scuffs the surface across its width, with the straight edges of its path
+        cleaned = f.removed.astype(np.float32)
         maps = (hv, gs.astype(np.float32), gn.astype(np.float32), cleaned)
         f._render_cache = (rev, f.removed, maps)  # type: ignore[attr-defined]
         out.append(maps)
@@ -638,7 +647,8 @@ def _profile_albedo(scene: FrameScene, hits: _Hits, idx: NDArray[np.intp]) -> tu
     cl = hits.cleaned[idx]
     if np.any(cl > 0):
         trace = core if scene.foil else base * 1.03
-        albedo = albedo * (1 - 0.35 * cl[:, None]) + trace * (0.35 * cl[:, None])
+        a = KNIFE_TRACE * cl[:, None]
+        albedo = albedo * (1 - a) + trace * a
     return albedo.astype(np.float32), normal.astype(np.float32)
 
 

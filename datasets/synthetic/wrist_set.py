@@ -4,7 +4,9 @@ Layout (contract in DESIGN.md)::
 
     OUT/images/000000.png | .jpg ...
     OUT/annotations.json    COCO: category "seam" (id 1); masks as RLE (pycocotools); per
-                            annotation also "centerline_px" [[u, v], ...] and "mm_per_px"
+                            annotation also "centerline_px" [[u, v], ...] and "mm_per_px";
+                            per image "seam_line_px": where the seam runs, or ran before it
+                            was cleaned (negatives too)
 
 About 15 % of the images are cleaned corners (no flash: either never flashed, or flash removed by
 a pass along its centerline so knife traces remain) and carry no annotation; about 10 % are
@@ -169,6 +171,8 @@ def write_wrist_set(
                 "colour": rec["colour"],
                 "profile_width_m": rec["profile_width_m"],
                 "base_from_camera": rec["base_from_camera"],
+                # the seam's (or, cleaned, the former seam's) true centerline in the image
+                "seam_line_px": rec["centerline_px"],
             }
         )
         if rec["negative"]:

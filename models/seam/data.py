@@ -48,6 +48,9 @@ class Sample:
     height: int
     instances: list[Instance] = field(default_factory=list)
     centerlines: list[list[list[float]]] = field(default_factory=list)
+    # where the seam runs or ran (COCO image field "seam_line_px", [[u, v], ...]), known even
+    # on a cleaned corner: the knife trace and weld line there are the likeliest false seam
+    seam_line: list[list[float]] = field(default_factory=list)
 
     def masks(self) -> np.ndarray:
         """Instance masks, uint8[N, H, W] (crowd regions excluded)."""
@@ -199,7 +202,14 @@ def _read_coco(root: Path, ann_path: Path, data: dict[str, Any]) -> list[Sample]
             w, h = int(img["width"]), int(img["height"])
         else:
             w, h = _image_size(path)
-        samples[int(img["id"])] = Sample(int(img["id"]), img["file_name"], path, w, h)
+        sample = Sample(int(img["id"]), img["file_name"], path, w, h)
+        line = img.get("seam_line_px")
+        if line is not None:
+            pts = np.asarray(line, dtype=np.float64)
+            if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
+                raise InputError(f"{src}: seam_line_px: expected [[u, v], ...], got {line!r:.60}")
+            sample.seam_line = pts.tolist()
+        samples[int(img["id"])] = sample
     for ann in data["annotations"]:
         src = f"{ann_path}: annotation {ann.get('id')}"
         s = samples.get(int(ann.get("image_id", -1)))

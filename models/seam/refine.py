@@ -128,6 +128,21 @@ class Axis:
     t_max: float
 
 
+def axis_from_points(points: np.ndarray) -> Axis | None:
+    """Principal axis of a polyline's points (u, v); None for fewer than 2 distinct ones."""
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts) < 2 or np.ptp(pts, axis=0).max() < 1.0:
+        return None
+    c = pts.mean(0)
+    q = pts - c
+    _, evecs = np.linalg.eigh(q.T @ q)
+    d = evecs[:, 1]
+    if d[0] < 0 or (d[0] == 0 and d[1] < 0):
+        d = -d
+    t = q @ d
+    return Axis(float(c[0]), float(c[1]), float(d[0]), float(d[1]), float(t.min()), float(t.max()))
+
+
 def axis_from_mask(mask: np.ndarray, weights: np.ndarray | None = None) -> Axis | None:
     """Principal axis of a mask's pixels (optionally weighted); None for fewer than 3 pixels."""
     ys, xs = np.nonzero(mask)
@@ -342,6 +357,7 @@ def line_axes(image: np.ndarray, *, min_length: float = 60.0, max_lines: int = 2
     return out
 
 
+NO_SEAM_HINT_P = 0.6
 NO_SEAM_LINE_P = 0.8
 
 
@@ -352,22 +368,29 @@ def training_crop(
     cfg: RefinerConfig,
     lines: list[Axis] | None = None,
     line_p: float = 0.0,
+    hints: list[Axis] | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One (crop uint8[H, L, 3], target float32[H, L]) pair around a jittered seam axis.
 
     The jitter (angle, offset, scale) covers what the detector's rough mask gets wrong; the
     window slides along the seam past its ends so the refiner learns where a seam stops. With
     probability ``line_p`` the crop follows one of the image's ``lines`` instead (hard
-    negatives, or the seam itself when the line is the seam's edge); on an image without a seam
-    it does so with probability ``NO_SEAM_LINE_P`` too. Otherwise with no seam (negatives, 10 %
+    negatives, or the seam itself when the line is the seam's edge). On an image without a seam
+    it follows one of the ``hints`` (where the seam was, where the detector saw one) with
+    probability ``NO_SEAM_HINT_P``, else a line with probability ``NO_SEAM_LINE_P``. Otherwise with no seam (negatives, 10 %
     of samples anyway) the crop lies at a random place and angle.
     """
     h, w = image.shape[:2]
     union = masks.max(0) if len(masks) else np.zeros((h, w), np.uint8)
     scale = float(np.exp(rng.uniform(math.log(0.75), math.log(1.35))))
     axis = None
-    # an image without a seam teaches only where its false seams lie: along its lines
-    if lines and (rng.random() < line_p or (not len(masks) and rng.random() < NO_SEAM_LINE_P)):
+    # an image without a seam teaches only where its false seams lie: where the seam was (the
+    # knife trace, the weld line) or the detector saw one (``hints``), or along its lines
+    if lines and rng.random() < line_p:
+        axis = lines[int(rng.integers(len(lines)))]
+    elif not len(masks) and hints and rng.random() < NO_SEAM_HINT_P:
+        axis = hints[int(rng.integers(len(hints)))]
+    elif not len(masks) and lines and rng.random() < NO_SEAM_LINE_P:
         axis = lines[int(rng.integers(len(lines)))]
     elif len(masks) and rng.random() > 0.1:
         axis = axis_from_mask(masks[int(rng.integers(len(masks)))])

@@ -56,6 +56,7 @@ from models.seam.refine import (
     RefinerConfig,
     RefinerNet,
     axis_from_mask,
+    axis_from_points,
     box_axes,
     line_axes,
     refiner_loss,
@@ -111,6 +112,7 @@ class ImageCache:
         self.masks: list[np.ndarray] = []
         self.lines: list[list[Axis]] = []  # the image's straight edges (hard negatives)
         self.mined: list[list[Axis]] = []  # axes of the detector's own detections
+        self.seam_lines: list[list[Axis]] = []  # where the seam runs or ran (if the data says)
         for s in dataset.samples:
             img = read_image(s.path)
             if img.shape[:2] != (s.height, s.width):
@@ -121,9 +123,17 @@ class ImageCache:
             self.masks.append(s.masks())
             self.lines.append(line_axes(img))
             self.mined.append([])
+            known = axis_from_points(np.asarray(s.seam_line)) if s.seam_line else None
+            self.seam_lines.append([known] if known is not None else [])
 
     def axes(self, i: int) -> list[Axis]:
         return self.lines[i] + self.mined[i]
+
+    def hints(self, i: int) -> list[Axis]:
+        """Where a false seam is likeliest on a seamless image: the seam line (when known)
+        weighted like all the detector's detections together, and those detections."""
+        known = self.seam_lines[i] * max(1, len(self.mined[i]))
+        return known + self.mined[i]
 
     def __len__(self) -> int:
         return len(self.images)
@@ -179,7 +189,9 @@ def refiner_batch(
         i = int(rng.integers(len(cache)))
         img = jpeg(cache.images[i], rng, aug)
         for _ in range(per_image):
-            c, t = training_crop(img, cache.masks[i], rng, cfg, cache.axes(i), line_p)
+            c, t = training_crop(
+                img, cache.masks[i], rng, cfg, cache.axes(i), line_p, cache.hints(i)
+            )
             crops.append(photometric(c, rng, aug, with_jpeg=False))
             targets.append(t)
     x = torch.from_numpy(np.stack(crops[:n])).permute(0, 3, 1, 2).float()

@@ -5,6 +5,7 @@ from __future__ import annotations
 import time
 from dataclasses import replace
 
+import cv2
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -197,9 +198,19 @@ def test_cleaning_shows_in_the_next_render(wrist_view) -> None:
     assert scene.remove_flash(path, 0.008) > 0
     after = rd.render(scene, cam, T)
     assert not np.any(after.seam_mask == 2)
-    # the corner is still there: the image changed only near the seam
+    # the corner is still there: the image changed only where the tool passed (the flash is
+    # gone, a knife trace as wide as its swath is left)
     changed = np.abs(after.image.astype(int) - out.image.astype(int)).max(axis=2) > 10
-    assert changed.any() and changed.mean() < 0.1
+    assert changed.any()
+    from datasets.synthetic.cameras import mm_per_px_at
+
+    uv = cam.project(transform_points(invert(T), path))
+    line = np.full(changed.shape, 255, np.uint8)
+    cv2.polylines(line, [np.round(uv).astype(np.int32)], False, 0, 1)
+    dist_px = cv2.distanceTransform(line, cv2.DIST_L2, 5)
+    reach_px = (0.008 + 0.001) * 1e3 / mm_per_px_at(cam, T, scene.profile_height)
+    assert np.mean(dist_px[changed] <= reach_px) > 0.99
+    assert changed.mean() < 0.15
 
 
 def test_render_is_deterministic() -> None:
