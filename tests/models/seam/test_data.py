@@ -147,3 +147,16 @@ def test_several_sets_train_as_one(tmp_path: Path, strip_set: Path) -> None:
         load_datasets([])
     with pytest.raises(InputError, match="none"):
         load_datasets([coco, tmp_path / "none"])
+
+
+def test_coco_image_seam_line(tmp_path: Path) -> None:
+    _square_image(tmp_path)
+    root = _coco(tmp_path, [POLY])
+    data = json.loads((root / "annotations.json").read_text())
+    data["images"][0]["seam_line_px"] = [[1.0, 2.0], [30.0, 20.0]]
+    (root / "annotations.json").write_text(json.dumps(data))
+    assert load_dataset(root).samples[0].seam_line == [[1.0, 2.0], [30.0, 20.0]]
+    data["images"][0]["seam_line_px"] = [1.0, 2.0]
+    (root / "annotations.json").write_text(json.dumps(data))
+    with pytest.raises(InputError, match="seam_line_px"):
+        load_dataset(root)

@@ -16,6 +16,7 @@ from models.seam.refine import (
     RefinerConfig,
     RefinerNet,
     axis_from_mask,
+    axis_from_points,
     frame_for_axis,
     paste_back,
     sample_crop,
@@ -94,3 +95,38 @@ def test_refined_score_rewards_long_confident_masks() -> None:
     stub[200:210, 300:340] = True
     assert refined_score(long, 0.9, 300.0) == pytest.approx(0.9)
     assert refined_score(stub, 0.9, 300.0) < 0.15
+
+
+@given(st.floats(0, 180), st.floats(40, 300))
+def test_axis_from_points_follows_a_polyline(angle: float, half: float) -> None:
+    a = math.radians(angle)
+    d = np.array([math.cos(a), math.sin(a)])
+    t = np.linspace(-half, half, 30)
+    pts = np.array([320.0, 240.0]) + t[:, None] * d + np.sin(t / 9.0)[:, None] * [-d[1], d[0]]
+    axis = axis_from_points(pts)
+    assert axis is not None
+    assert abs(abs(axis.dx * d[0] + axis.dy * d[1]) - 1) < 1e-3
+    assert axis.t_max - axis.t_min == pytest.approx(2 * half, rel=0.02)
+    assert axis_from_points(np.array([[5.0, 5.0], [5.2, 5.1]])) is None
+
+
+def _follows_line(crop: np.ndarray) -> bool:
+    """The bright line runs along the crop's length (a horizontal band), not across it."""
+    rows, cols = np.nonzero(crop[..., 0] > 128)
+    return len(rows) > 150 and np.ptp(cols) > 40 and rows.std() < 6
+
+
+def test_crops_on_a_seamless_image_follow_the_hint() -> None:
+    image = np.zeros((480, 640, 3), np.uint8)
+    cv2.line(image, (100, 100), (540, 380), (255, 255, 255), 3)
+    hint = axis_from_points(np.array([[100.0, 100.0], [540.0, 380.0]]))
+    assert hint is not None
+    cfg, none = RefinerConfig(), np.zeros((0, 480, 640), np.uint8)
+
+    def share(hints: list | None) -> float:
+        rng = np.random.default_rng(1)
+        crops = [training_crop(image, none, rng, cfg, [], 0.0, hints)[0] for _ in range(60)]
+        return float(np.mean([_follows_line(c) for c in crops]))
+
+    assert share([hint]) > 0.4  # NO_SEAM_HINT_P of the crops, less those slid past its ends
+    assert share(None) < 0.1  # random places and angles
