@@ -17,7 +17,10 @@ Errors are distances from the truth's points over the middle 90 % of its arc len
 path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
 whose every such point is within 2 px; the endpoint error (the larger of the two ends'
 distances). ``ms`` is what the path reports (wall clock of centerline_from_mask); CPU ms is
-measured alongside because the benchmark machine is shared. The original algorithm
+measured alongside because the benchmark machine is shared. ``wrist.cli``: the ``ms`` that
+``seampath path`` reports, one process per mask, on the first ``n_cli`` wrist masks (the
+first call of a process; seam_path warms itself up at import so that it carries no one-time
+set-up). The original algorithm
 (app.vision.path_literal: all pairs + index midpoints) takes about a second a mask, so it
 runs on every ``literal_every``-th mask; the speed ratio is measured on exactly those masks,
 in wall clock (``speed_ratio_median``, ours as reported in ``ms``) and in CPU time
@@ -151,11 +154,42 @@ def wrist_cases(n: int, seed: int = SEED) -> tuple[list[tuple[np.ndarray, np.nda
     return out, partly_cleaned
 
 
+def cli_ms(cases: list[tuple[np.ndarray, np.ndarray]], out_dir: Path, n: int = 5) -> dict[str, Any]:
+    """``ms`` as ``seampath path`` reports it, one process per mask (the first call of a
+    process: what a caller running the command per mask sees), on the first ``n`` masks."""
+    import json
+    import subprocess
+
+    import cv2
+
+    ms: list[float] = []
+    for k, (mask, _) in enumerate(cases[:n]):
+        png = out_dir / f"path_cli_{k}.png"
+        cv2.imwrite(str(png), mask)
+        run = subprocess.run(
+            [sys.executable, "-m", "app.cli", "path", str(png)],
+            capture_output=True,
+            text=True,
+            check=False,
+        )
+        if run.returncode == 0:
+            ms.append(float(json.loads(run.stdout)["ms"]))
+        png.unlink(missing_ok=True)
+    if not ms:
+        return {"masks": 0}
+    return {
+        "masks": len(ms),
+        "ms_median": round(float(np.median(ms)), 3),
+        "ms_max": round(float(np.max(ms)), 3),
+    }
+
+
 def main(
     out_dir: Path | str = "bench/results",
     n_synthetic: int = 100,
     n_wrist: int = 40,
     literal_every: int = 10,
+    n_cli: int = 5,
 ) -> dict[str, Any]:
     """Run the benchmark; returns the figures (bench.run_all writes them as JSON)."""
     Path(out_dir).mkdir(parents=True, exist_ok=True)
@@ -170,6 +204,8 @@ def main(
             result["wrist"] = _score(cases, literal_every)
             result["wrist"]["partly_cleaned_left_out"] = partly_cleaned
             result["wrist"]["render_s"] = round(time.perf_counter() - t0, 1)
+            if n_cli > 0:
+                result["wrist"]["cli"] = cli_ms(cases, Path(out_dir), n_cli)
         else:
             result["wrist"] = "datasets.synthetic.wrist_set not available"
     return result
