@@ -184,15 +184,17 @@ def _ends(pix: Array) -> tuple[complex, complex, float]:
     ys = pix[:, 1]
     first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
     ext = pix[np.concatenate(([0], first - 1, first, [len(pix) - 1]))]
-    hull = cv2.convexHull(ext.astype(np.float32)).reshape(-1, 2).astype(np.float64)
+    # integer pixel centres: OpenCV's integer hull, exact and cheaper than its float one
+    hull = cv2.convexHull(ext.astype(np.int32)).reshape(-1, 2).astype(np.float64)
     if len(hull) > 256:
         i, j, dist = farthest_pair(hull)
         return complex(*hull[i]), complex(*hull[j]), dist
-    hz = hull.view(np.complex128).ravel()
-    d = np.abs(hz[:, None] - hz)
-    k = int(d.argmax())
-    i, j = divmod(k, len(hz))
-    return complex(hz[i]), complex(hz[j]), float(d.flat[k])
+    x, y = hull[:, 0], hull[:, 1]
+    dx, dy = x[:, None] - x, y[:, None] - y
+    d2 = dx * dx + dy * dy  # squared: no square root (hypot) per pair
+    k = int(d2.argmax())
+    i, j = divmod(k, len(hull))
+    return complex(*hull[i]), complex(*hull[j]), float(np.sqrt(d2.flat[k]))
 
 
 def _coarse(pix: Array, o: FastOptions, pieces: bool = False) -> tuple[CArray, float] | None:
