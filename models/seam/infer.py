@@ -48,6 +48,8 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "refine": True,
     "refine_passes": 2,
     "full_line_passes": True,
+    # the last pass also sees its crop mirrored (1 = off, 2 = across the seam, 3 = and along)
+    "refine_flips": 1,
     # "auto": the refiner through ONNX Runtime on the CPU when it is installed (faster), else
     # torch; "torch" or "onnx" to force one
     "runtime": "auto",  # later passes' crops span the whole axis line, not mask + margin
@@ -258,6 +260,7 @@ class SeamSegmenter:
                     passes=n_pass,
                     candidates=candidates,
                     full_line_passes=bool(inf["full_line_passes"]),
+                    last_pass_flips=int(inf.get("refine_flips", 1)),
                 )
                 if not mask.any():
                     continue  # the full-resolution look found no seam there

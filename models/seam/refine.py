@@ -262,12 +262,21 @@ def run_frame(
     image: np.ndarray,
     frame: CropFrame,
     device: torch.device | str,
+    flips: int = 1,
 ) -> np.ndarray:
-    """The refiner's probabilities over one crop frame, pasted back into the image: float32[H, W]."""
+    """The refiner's probabilities over one crop frame, pasted back into the image: float32[H, W].
+
+    ``flips`` 2 or 3 also runs the crop mirrored across the seam (and along it) in the same
+    batch and averages the three maps: the strip's edges from both sides, ~0.5 % mean IoU."""
     h, w = image.shape[:2]
     crop = sample_crop(image, frame)
-    x = torch.from_numpy(crop).to(device).permute(2, 0, 1)[None].float()
-    prob = torch.sigmoid(net(x))[0, 0].float().cpu().numpy()
+    views = [crop, crop[::-1], crop[:, ::-1]][: max(1, min(3, flips))]
+    x = torch.from_numpy(np.ascontiguousarray(np.stack(views))).to(device)
+    p = torch.sigmoid(net(x.permute(0, 3, 1, 2).float()))[:, 0].float().cpu().numpy()
+    prob = p[0]
+    if len(views) > 1:
+        unflip = (lambda a: a, lambda a: a[::-1], lambda a: a[:, ::-1])
+        prob = np.mean([unflip[k](p[k]) for k in range(len(views))], axis=0)
     return paste_back(prob, frame, w, h)
 
 
@@ -282,6 +291,7 @@ def refine_mask(
     passes: int = 2,
     candidates: list[Axis] | None = None,
     full_line_passes: bool = True,
+    last_pass_flips: int = 1,
 ) -> tuple[np.ndarray, float]:
     """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
 
@@ -292,7 +302,8 @@ def refine_mask(
     a short stub, one along it the whole strip. Later passes re-estimate the axis from the
     previous mask, far more accurate than the detector's, so the seam lies centred and level;
     with ``full_line_passes`` their crops span that axis across the whole image too, so a seam
-    the first (tilted) crop cut short is found whole.
+    the first (tilted) crop cut short is found whole. ``last_pass_flips``: test-time mirroring
+    of the last pass (see ``run_frame``).
     """
     h, w = image.shape[:2]
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
@@ -306,12 +317,13 @@ def refine_mask(
         return np.zeros((h, w), bool), 0.0
     prob_img = best_prob
     mask = prob_img > cfg.threshold
-    for _ in range(max(1, passes) - 1):
+    for k in range(max(1, passes) - 1):
         axis = axis_from_mask(mask)
         if axis is None:
             break
         frame = frame_for_axis(axis, w, h, cfg, full_line=full_line_passes)
-        prob_img = run_frame(net, image, frame, device)
+        flips = last_pass_flips if k == passes - 2 else 1
+        prob_img = run_frame(net, image, frame, device, flips)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0

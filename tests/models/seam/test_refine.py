@@ -130,3 +130,35 @@ def test_crops_on_a_seamless_image_follow_the_hint() -> None:
 
     assert share([hint]) > 0.4  # NO_SEAM_HINT_P of the crops, less those slid past its ends
     assert share(None) < 0.1  # random places and angles
+
+
+def test_mirrored_views_are_unflipped_before_averaging() -> None:
+    from models.seam.refine import Axis, run_frame
+
+    class Half(torch.nn.Module):
+        """Sure of a seam in one half of the crop: its upper rows, or (along) its first columns."""
+
+        def __init__(self, along: bool) -> None:
+            super().__init__()
+            self.along = along
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            b, _, h, w = x.shape
+            if self.along:
+                idx = torch.arange(w).view(1, 1, 1, w).expand(b, 1, h, w)
+                return torch.where(idx < w // 2, 8.0, -8.0)
+            idx = torch.arange(h).view(1, 1, h, 1).expand(b, 1, h, w)
+            return torch.where(idx < h // 2, 8.0, -8.0)
+
+    image = np.zeros((200, 300, 3), np.uint8)
+    frame = frame_for_axis(Axis(150.0, 100.0, 1.0, 0.0, -100, 100), 300, 200, RefinerConfig())
+    rows, cols = slice(60, 140), slice(20, 280)
+    upper, lower = (slice(60, 95), cols), (slice(105, 140), cols)
+    one = run_frame(Half(False), image, frame, "cpu", flips=1)
+    assert one[upper].min() > 0.99 and one[lower].max() < 0.01  # the crop's rows run down
+    # mirrored across the seam, each pixel is in the upper half in one view only
+    assert np.allclose(run_frame(Half(False), image, frame, "cpu", flips=2)[rows, cols], 0.5)
+    three = run_frame(Half(True), image, frame, "cpu", flips=3)
+    # along: the first two views agree, the third is mirrored end to end
+    assert np.allclose(three[rows, 20:140], 2 / 3, atol=1e-3)
+    assert np.allclose(three[rows, 160:280], 1 / 3, atol=1e-3)
