@@ -221,25 +221,41 @@ def choose_score_threshold(
         others = [d.score for i, d in enumerate(dets) if i not in used]
         stray.append((len(gts) == 0, max(others, default=0.0)))
     negatives = sum(1 for neg, _ in stray if neg)
-    candidates = sorted({round(v, 4) for v in matched + [v for _, v in stray] if v > 0})
-    best: dict[str, Any] | None = None
-    best_cost = math.inf
-    for thr in [*candidates, 1.01]:
-        found = sum(1 for v in matched if v >= thr)
-        fp_neg = sum(1 for neg, v in stray if neg and v >= thr)
-        fp_pos = sum(1 for neg, v in stray if not neg and v >= thr)
-        if max_negative_fp is not None and negatives and fp_neg > max_negative_fp * negatives:
+    candidates = [*sorted({round(v, 4) for v in matched + [v for _, v in stray] if v > 0}), 1.01]
+    # A threshold in (candidates[k-1], candidates[k]] gives the answers of candidates[k]; among
+    # the runs of such intervals with the fewest wrong answers the widest wins, and the
+    # threshold sits in its middle: the largest margin on both sides, not at a stray's score.
+
+    def answers(thr: float) -> dict[str, Any]:
+        return {
+            "found": sum(1 for v in matched if v >= thr),
+            "seams": len(matched),
+            "fp_images": sum(1 for neg, v in stray if neg and v >= thr),
+            "negatives": negatives,
+            "false_on_seam_images": sum(1 for neg, v in stray if not neg and v >= thr),
+        }
+
+    costs: list[float] = []
+    for thr in candidates:
+        a = answers(thr)
+        fp_neg = a["fp_images"]
+        allowed = max_negative_fp is None or not negatives or fp_neg <= max_negative_fp * negatives
+        wrong = (a["seams"] - a["found"]) + fp_neg + a["false_on_seam_images"]
+        costs.append(wrong if allowed else math.inf)
+    best_cost = min(costs)  # 1.01 admits nothing, so it always qualifies
+    best_run, best_width, k = (0, 0), -1.0, 0
+    while k < len(candidates):
+        if costs[k] != best_cost:
+            k += 1
             continue
-        cost = (len(matched) - found) + fp_neg + fp_pos
-        if cost < best_cost:
-            best_cost = cost
-            best = {
-                "threshold": float(thr),
-                "found": found,
-                "seams": len(matched),
-                "fp_images": fp_neg,
-                "negatives": negatives,
-                "false_on_seam_images": fp_pos,
-            }
-    assert best is not None  # 1.01 admits nothing, so it always qualifies
-    return best
+        start = k
+        while k + 1 < len(candidates) and costs[k + 1] == best_cost:
+            k += 1
+        low = candidates[start - 1] if start > 0 else 0.0
+        if candidates[k] - low > best_width:
+            best_run, best_width = (start, k), candidates[k] - low
+        k += 1
+    start, end = best_run
+    low = candidates[start - 1] if start > 0 else 0.0
+    threshold = round((low + min(candidates[end], 1.0)) / 2, 4)
+    return {"threshold": threshold, **answers(threshold)}

@@ -209,3 +209,17 @@ def test_score_threshold_by_fewest_wrong_answers(tmp_path) -> None:
     assert choice["threshold"] <= 0.85
     assert choice["found"] == choice["seams"]
     assert choice["fp_images"] == 1
+
+
+def test_score_threshold_sits_in_the_middle_of_the_gap(tmp_path) -> None:
+    """Seams scored 0.8-0.99, strays on clean images up to 0.2: any threshold between makes no
+    mistake, and the chosen one keeps the widest margin to both (not the stray's own score)."""
+    from models.seam.evaluate import choose_score_threshold
+
+    ds, seg, positives, negatives = _scripted_set(
+        tmp_path, [0.95, 0.8, 0.97, 0.99] * 3, [0.2, 0.07] * 6
+    )
+    assert min(positives) == 0.8 and max(negatives) == 0.2
+    choice = choose_score_threshold(seg, ds)
+    assert choice["threshold"] == pytest.approx(0.5)
+    assert choice["found"] == choice["seams"] and choice["fp_images"] == 0
