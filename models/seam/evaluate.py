@@ -221,7 +221,8 @@ def choose_score_threshold(
         others = [d.score for i, d in enumerate(dets) if i not in used]
         stray.append((len(gts) == 0, max(others, default=0.0)))
     negatives = sum(1 for neg, _ in stray if neg)
-    candidates = [*sorted({round(v, 4) for v in matched + [v for _, v in stray] if v > 0}), 1.01]
+    # exact scores: a rounded candidate can fall just above the score it stands for
+    candidates = [*sorted({v for v in matched + [v for _, v in stray] if v > 0}), 1.01]
     # A threshold in (candidates[k-1], candidates[k]] gives the answers of candidates[k]; among
     # the runs of such intervals with the fewest wrong answers the widest wins, and the
     # threshold sits in its middle: the largest margin on both sides, not at a stray's score.

@@ -216,10 +216,11 @@ def test_score_threshold_sits_in_the_middle_of_the_gap(tmp_path) -> None:
     mistake, and the chosen one keeps the widest margin to both (not the stray's own score)."""
     from models.seam.evaluate import choose_score_threshold
 
+    # scores just below round numbers: candidates rounded to 4 places once lost this seam
     ds, seg, positives, negatives = _scripted_set(
-        tmp_path, [0.95, 0.8, 0.97, 0.99] * 3, [0.2, 0.07] * 6
+        tmp_path, [0.95, 0.79996, 0.97, 0.99] * 3, [0.19996, 0.07] * 6
     )
-    assert min(positives) == 0.8 and max(negatives) == 0.2
+    assert min(positives) == 0.79996 and max(negatives) == 0.19996
     choice = choose_score_threshold(seg, ds)
-    assert choice["threshold"] == pytest.approx(0.5)
+    assert choice["threshold"] == pytest.approx(0.5, abs=1e-3)
     assert choice["found"] == choice["seams"] and choice["fp_images"] == 0
