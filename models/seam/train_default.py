@@ -104,7 +104,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--train-n", type=int, default=150, help="stage 1 training images")
     parser.add_argument("--stage2-minutes", type=float, default=90.0)
     parser.add_argument("--stage2-train-n", type=int, default=500)
-    parser.add_argument("--stage3-minutes", type=float, default=80.0)
+    parser.add_argument("--stage3-minutes", type=float, default=60.0)
     parser.add_argument("--hard-n", type=int, default=300, help="stage 3's hard images")
     parser.add_argument("--hard-seed", type=int, default=505)
     parser.add_argument("--train-seed", type=int, default=101)
