@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import enum
+import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -75,6 +76,10 @@ class CycleSettings:
     # ``along_line``, where it has one) and pieces scoring at least this count as flash left:
     # slivers a pass leaves are too short for the whole-seam detector. None: not done.
     min_leftover_score: float | None = None
+    # On a look that finds the seam, flash farther than half a lane from its centerline (a
+    # seam wider than one cut clears, a bulge) gets cuts beside the seam cut in the same pass,
+    # when there is at least this much of it (m^2). None: not done.
+    min_side_flash_m2: float | None = None
     approach_joint_speed: float = 1.0  # rad/s
     approach_joint_accel: float = 1.4  # rad/s^2
 
@@ -235,6 +240,17 @@ def residual_cuts(
     return cuts
 
 
+def _densify(points: NDArray[np.float64], step: float) -> NDArray[np.float64]:
+    """A polyline (N, 3) resampled every ``step`` (m) along its length, vertices kept."""
+    if len(points) < 2:
+        return points
+    out = [points[:1]]
+    for a, b in itertools.pairwise(points):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.concatenate(out)
+
+
 def join_toolpaths(toolpaths: list[Any]) -> Any:
     """One toolpath running several planned cuts in turn (each with its own approach and
     retreat, the tool on only in the cuts); pass indices stay distinct per cut."""
@@ -337,9 +353,9 @@ class CleaningCycle:
         if phase is Phase.INSPECT:
             return self._inspect(task, record, ctx)
         if phase is Phase.PLAN:
-            toolpath = join_toolpaths(
-                [self.station.plan_cleaning(cut, task) for cut in ctx["cuts_base"]]
-            )
+            planned = [self.station.plan_cleaning(cut, task) for cut in ctx["cuts_base"]]
+            ctx["cut_positions"] = [tp.positions[tp.tool_on] for tp in planned]
+            toolpath = join_toolpaths(planned)
             # Validate before the tool spins up; move_path validates again before sending.
             report = self.station.robot.validate(toolpath)
             record.inspections[-1]["toolpath_waypoints"] = len(toolpath)
@@ -351,7 +367,7 @@ class CleaningCycle:
             self._clean(ctx["toolpath"])
             record.passes += 1
             points = self.station.after_pass(task, ctx["toolpath"])
-            executed.append(ExecutedPass("residual" if ctx.get("residual") else "seam", points))
+            executed.extend(self._executed_passes(points, ctx))
             self._move_to_view(ctx["view_tcp_pose"])
             return Phase.INSPECT
         raise AssertionError(f"no step for {phase}")
@@ -514,6 +530,10 @@ class CleaningCycle:
             inspection["residual_cuts"] = len(cuts)
         else:
             cuts = [points]
+            side = self._side_cuts(best.mask, camera, base_from_camera, task, points, ctx)
+            if side:
+                cuts += side
+                inspection["side_cuts"] = len(side)
         ctx["residual"] = residual
         if self.reporter:
             name = self.reporter.wrist_overlay(record, frame.image, best, lines_px, record.passes)
@@ -530,6 +550,70 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["cuts_base"] = cuts
         return Phase.PLAN
+
+    def _side_cuts(
+        self,
+        mask: Any,
+        camera: Any,
+        base_from_camera: NDArray[np.float64],
+        task: CornerTask,
+        centerline: NDArray[np.float64],
+        ctx: dict[str, Any],
+    ) -> list[NDArray[np.float64]]:
+        """Cuts beside the seam cut over the mask's flash farther than half a lane from the
+        centerline: the seam cut clears one lane (the cutter's width less its placement
+        error), and a seam wider than that, or a bulge, keeps its edges otherwise — slivers
+        too thin for the next look to see. They are planned like leftovers (``residual_cuts``:
+        grouped, split into lanes, along the located seam)."""
+        gate = self.settings.min_side_flash_m2
+        if gate is None:
+            return []
+        from scipy.spatial import cKDTree
+
+        lane = self.settings.residual_lane_m
+        pixels = np.argwhere(np.asarray(mask) > 0)[:, ::-1].astype(np.float64)
+        on_plane = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
+        # the centerline at 0.2 mm spacing, so the nearest vertex is the nearest point
+        seg = np.linalg.norm(np.diff(centerline, axis=0), axis=1)
+        s = np.concatenate([[0.0], np.cumsum(seg)])
+        t = np.linspace(0.0, s[-1], max(2, int(s[-1] / 0.0002) + 1))
+        dense = np.column_stack([np.interp(t, s, centerline[:, k]) for k in range(2)])
+        dist, _ = cKDTree(dense).query(on_plane[:, :2])
+        outside = on_plane[dist > lane / 2]
+        if len(outside) < 2:
+            return []
+        # the area the outside pixels cover on the plane (their footprint, one pixel each)
+        px_area = float(np.median(np.linalg.norm(np.diff(on_plane[:50, :2], axis=0), axis=1)))
+        if len(outside) * max(px_area, 1e-5) ** 2 < gate:
+            return []
+        return residual_cuts(outside, ctx["direction"], self.settings.min_residual_pass_m, lane)
+
+    @staticmethod
+    def _executed_passes(points: NDArray[np.float64], ctx: dict[str, Any]) -> list[ExecutedPass]:
+        """The pass's executed tool-tip points, split by the cut each lies nearest: the seam
+        cut follows the seam (its error against the true seam is the path's); leftover and
+        side cuts are aimed at flash beside it."""
+        kind = "residual" if ctx.get("residual") else "seam"
+        cuts = ctx.get("cut_positions") or []
+        if kind == "residual" or len(cuts) < 2 or len(points) == 0:
+            return [ExecutedPass(kind, points)]
+        from scipy.spatial import cKDTree
+
+        # each cut's waypoints densified to 0.2 mm: an executed point between two waypoints of
+        # one cut must not lie nearer a waypoint of the cut beside it
+        dense = [_densify(np.asarray(c, dtype=np.float64), 0.0002) for c in cuts]
+        planned = np.concatenate(dense)
+        label = np.concatenate([np.full(len(c), k) for k, c in enumerate(dense)])
+        _, nearest = cKDTree(planned).query(points)
+        # the seam cut runs first: its points are the opening run nearest to it (a later point
+        # that happens to lie nearer the seam cut belongs to a side cut all the same)
+        # (it ends where ten points in a row lie nearer another cut: a blend or a side cut
+        # passing close by can take a point or two before that)
+        off = (label[nearest] != 0).astype(np.int64)
+        run = np.convolve(off, np.ones(10, np.int64), mode="valid")
+        ends = np.nonzero(run == 10)[0]
+        k = int(ends[0]) if len(ends) else len(points)
+        return [ExecutedPass("seam", points[:k]), ExecutedPass("residual", points[k:])]
 
     def _seam_line_px(
         self,

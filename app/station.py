@@ -123,6 +123,7 @@ class Station:
                 else float(getattr(self.segmenter, "score_threshold", 0.5))
             ),
             min_leftover_score=c.min_leftover_score,
+            min_side_flash_m2=c.min_side_flash_m2,
             view_height_m=c.view_height_m,
             max_direction_error_rad=float(np.deg2rad(c.max_direction_error_deg)),
             approach_joint_speed=c.approach_joint_speed_rad_s,

@@ -70,6 +70,9 @@ class CycleConfig(Config):
     # After a pass, pieces the segmenter finds along the located seam line itself (the
     # refiner's look along it, mean probability) at or above this are flash left; null: off.
     min_leftover_score: float | None = Field(None, ge=0, le=1)
+    # On the look that finds the seam, flash farther than half a cut's lane from its
+    # centerline, at least this much (m^2), gets cuts beside the seam cut; null: off.
+    min_side_flash_m2: float | None = Field(None, ge=0)
     # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
     view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
     max_direction_error_deg: float = Field(20.0, gt=0, le=90)

@@ -35,6 +35,9 @@ cycle:
   # mean probability over a piece; on the test and tuning sets 0.85 found no piece on any of
   # 30 clean corners and 87 % of the flash left on 15 half-cleaned ones)
   min_leftover_score: 0.85
+  # flash beyond half a cut's lane (2 mm) from the seam's centerline, at least 0.3 mm^2 of
+  # it, gets cuts beside the seam cut in the same pass (wide seams and bulges)
+  min_side_flash_m2: 3.0e-7
   view_height_m: 0.25         # wrist camera above the top face: ~0.28 mm/px
 cleaning:
   speed_m_s: 0.02             # start slow on a real cell; the sim runs 0.03

@@ -374,3 +374,33 @@ def test_the_look_along_the_line_is_gated(gate: float | None) -> None:
     record = run(station, min_leftover_score=gate)
     assert record.status == "clean" and record.passes == 1
     assert len(calls) == (0 if gate is None else 1)
+
+
+def test_flash_wider_than_a_cut_gets_side_cuts_in_the_same_pass() -> None:
+    wide = np.zeros((480, 640), np.uint8)
+    wide[225:255, 170:470] = 1  # 30 px = 8.3 mm across: wider than one 4 mm lane
+    station = ScriptedStation([[Detection(wide, 0.95)], []])
+    record = run(station, min_side_flash_m2=3e-7)
+    assert record.status == "clean" and record.passes == 1
+    assert record.inspections[0]["side_cuts"] >= 2  # one on each side
+    plain = ScriptedStation([[Detection(wide, 0.95)], []])
+    assert "side_cuts" not in run(plain).inspections[0]  # off unless configured
+    narrow = ScriptedStation([[Detection(strip_mask(), 0.95)], []])  # 2.8 mm: one cut clears it
+    assert "side_cuts" not in run(narrow, min_side_flash_m2=3e-7).inspections[0]
+
+
+def test_executed_points_split_into_the_seam_cut_and_the_cuts_beside_it() -> None:
+    seam = np.column_stack([np.linspace(0, 0.1, 51), np.zeros(51), np.zeros(51)])
+    side = seam[10:30] + np.array([0.0, 0.003, 0.0])
+    executed = np.concatenate([seam, side[::-1]])
+    executed[20] = side[5]  # a blend that strays nearer the side cut for one point
+    ctx = {"cut_positions": [seam, side]}
+    passes = CleaningCycle._executed_passes(executed, ctx)
+    assert [p.kind for p in passes] == ["seam", "residual"]
+    assert len(passes[0].points) == 51 and len(passes[1].points) == 20
+    only = CleaningCycle._executed_passes(seam, {"cut_positions": [seam]})
+    assert [p.kind for p in only] == ["seam"]
+    leftover = CleaningCycle._executed_passes(
+        seam, {"cut_positions": [seam, side], "residual": True}
+    )
+    assert [p.kind for p in leftover] == ["residual"]
