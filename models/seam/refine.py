@@ -128,19 +128,24 @@ class Axis:
     t_max: float
 
 
+def _principal_axis(pts: np.ndarray, w: np.ndarray) -> Axis:
+    """Weighted principal axis of points (N, 2), ``w`` summing to 1, with their extent on it."""
+    c = (pts * w[:, None]).sum(0)
+    q = pts - c
+    _, evecs = np.linalg.eigh((q * w[:, None]).T @ q)
+    d = evecs[:, 1]
+    if d[0] < 0 or (d[0] == 0 and d[1] < 0):  # a canonical sign: deterministic crops
+        d = -d
+    t = q @ d
+    return Axis(float(c[0]), float(c[1]), float(d[0]), float(d[1]), float(t.min()), float(t.max()))
+
+
 def axis_from_points(points: np.ndarray) -> Axis | None:
     """Principal axis of a polyline's points (u, v); None for fewer than 2 distinct ones."""
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) < 2 or np.ptp(pts, axis=0).max() < 1.0:
         return None
-    c = pts.mean(0)
-    q = pts - c
-    _, evecs = np.linalg.eigh(q.T @ q)
-    d = evecs[:, 1]
-    if d[0] < 0 or (d[0] == 0 and d[1] < 0):
-        d = -d
-    t = q @ d
-    return Axis(float(c[0]), float(c[1]), float(d[0]), float(d[1]), float(t.min()), float(t.max()))
+    return _principal_axis(pts, np.full(len(pts), 1.0 / len(pts)))
 
 
 def axis_from_mask(mask: np.ndarray, weights: np.ndarray | None = None) -> Axis | None:
@@ -150,16 +155,7 @@ def axis_from_mask(mask: np.ndarray, weights: np.ndarray | None = None) -> Axis 
         return None
     pts = np.stack([xs, ys], 1).astype(np.float64)
     w = np.ones(len(xs)) if weights is None else weights[ys, xs].astype(np.float64)
-    w = w / w.sum()
-    c = (pts * w[:, None]).sum(0)
-    q = pts - c
-    cov = (q * w[:, None]).T @ q
-    _, evecs = np.linalg.eigh(cov)
-    d = evecs[:, 1]
-    if d[0] < 0 or (d[0] == 0 and d[1] < 0):  # a canonical sign: deterministic crops
-        d = -d
-    t = q @ d
-    return Axis(float(c[0]), float(c[1]), float(d[0]), float(d[1]), float(t.min()), float(t.max()))
+    return _principal_axis(pts, w / w.sum())
 
 
 def _line_extent_in_image(axis: Axis, width: int, height: int) -> tuple[float, float]:
