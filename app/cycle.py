@@ -417,13 +417,7 @@ class CleaningCycle:
         miter = task.profile_width_m * np.sqrt(2.0)
         z = task.profile_height_m
         target = np.array([*(corner[:2] + direction * miter / 2.0), z])
-        margin = self.settings.view_margin_m
-        ends = np.array(
-            [
-                [*(corner[:2] - direction * margin), z],
-                [*(corner[:2] + direction * (miter + margin)), z],
-            ]
-        )
+        ends = self._miter_ends(task, corner, direction)
         up = np.array([-direction[1], direction[0], 0.0])  # image "up" perpendicular to the seam
         border = self.settings.view_border_px
         height = self.settings.view_height_m
@@ -615,6 +609,18 @@ class CleaningCycle:
         k = int(ends[0]) if len(ends) else len(points)
         return [ExecutedPass("seam", points[:k]), ExecutedPass("residual", points[k:])]
 
+    def _miter_ends(
+        self, task: CornerTask, corner: NDArray[np.float64], direction: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """The located miter's two ends on the top face, each ``view_margin_m`` beyond it (2, 3)."""
+        miter = task.profile_width_m * np.sqrt(2.0)
+        margin = self.settings.view_margin_m
+        z = task.profile_height_m
+        d = np.asarray(direction[:2], dtype=np.float64)
+        return np.array(
+            [[*(corner[:2] - d * margin), z], [*(corner[:2] + d * (miter + margin)), z]]
+        )
+
     def _seam_line_px(
         self,
         task: CornerTask,
@@ -625,15 +631,7 @@ class CleaningCycle:
         """The located miter (plus the view margin past each end) in the wrist image, px; None
         when it does not project in front of the camera."""
         camera = self.station.wrist_camera.model
-        miter = task.profile_width_m * np.sqrt(2.0)
-        margin = self.settings.view_margin_m
-        z = task.profile_height_m
-        ends = np.array(
-            [
-                [*(corner[:2] - direction[:2] * margin), z],
-                [*(corner[:2] + direction[:2] * (miter + margin)), z],
-            ]
-        )
+        ends = self._miter_ends(task, corner, direction)
         px = np.asarray(camera.project(transform_points(invert(base_from_camera), ends)))
         if not np.all(np.isfinite(px)) or np.linalg.norm(px[1] - px[0]) < 1.0:
             return None
