@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import contextlib
 import enum
-import itertools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -161,8 +160,11 @@ class Station(Protocol):
 
     def plan_cleaning(self, centerline_base: NDArray[np.float64], task: CornerTask) -> Any: ...
 
-    def after_pass(self, task: CornerTask, toolpath: Any) -> NDArray[np.float64]:
-        """Called after each cleaning pass; returns the tool-tip points that cut (base frame)."""
+    def after_pass(
+        self, task: CornerTask, toolpath: Any
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Called after each cleaning pass; returns the tool-tip points that cut (N, 3, base
+        frame) and, for each, the toolpath waypoint it was running to (N,)."""
         ...
 
     def truth(self, task: CornerTask, executed: list[ExecutedPass]) -> dict[str, Any]: ...
@@ -238,17 +240,6 @@ def residual_cuts(
             line.append(offset + t[:, None] * d)
         cuts.append(np.concatenate(line))
     return cuts
-
-
-def _densify(points: NDArray[np.float64], step: float) -> NDArray[np.float64]:
-    """A polyline (N, 3) resampled every ``step`` (m) along its length, vertices kept."""
-    if len(points) < 2:
-        return points
-    out = [points[:1]]
-    for a, b in itertools.pairwise(points):
-        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
-        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
-    return np.concatenate(out)
 
 
 def join_toolpaths(toolpaths: list[Any]) -> Any:
@@ -354,7 +345,7 @@ class CleaningCycle:
             return self._inspect(task, record, ctx)
         if phase is Phase.PLAN:
             planned = [self.station.plan_cleaning(cut, task) for cut in ctx["cuts_base"]]
-            ctx["cut_positions"] = [tp.positions[tp.tool_on] for tp in planned]
+            ctx["cut_waypoints"] = [len(tp) for tp in planned]
             toolpath = join_toolpaths(planned)
             # Validate before the tool spins up; move_path validates again before sending.
             report = self.station.robot.validate(toolpath)
@@ -366,8 +357,8 @@ class CleaningCycle:
         if phase is Phase.CLEAN:
             self._clean(ctx["toolpath"])
             record.passes += 1
-            points = self.station.after_pass(task, ctx["toolpath"])
-            executed.extend(self._executed_passes(points, ctx))
+            points, waypoints = self.station.after_pass(task, ctx["toolpath"])
+            executed.extend(self._executed_passes(points, waypoints, ctx))
             self._move_to_view(ctx["view_tcp_pose"])
             return Phase.INSPECT
         raise AssertionError(f"no step for {phase}")
@@ -583,31 +574,19 @@ class CleaningCycle:
         return residual_cuts(outside, ctx["direction"], self.settings.min_residual_pass_m, lane)
 
     @staticmethod
-    def _executed_passes(points: NDArray[np.float64], ctx: dict[str, Any]) -> list[ExecutedPass]:
-        """The pass's executed tool-tip points, split by the cut each lies nearest: the seam
-        cut follows the seam (its error against the true seam is the path's); leftover and
-        side cuts are aimed at flash beside it."""
-        kind = "residual" if ctx.get("residual") else "seam"
-        cuts = ctx.get("cut_positions") or []
-        if kind == "residual" or len(cuts) < 2 or len(points) == 0:
-            return [ExecutedPass(kind, points)]
-        from scipy.spatial import cKDTree
-
-        # each cut's waypoints densified to 0.2 mm: an executed point between two waypoints of
-        # one cut must not lie nearer a waypoint of the cut beside it
-        dense = [_densify(np.asarray(c, dtype=np.float64), 0.0002) for c in cuts]
-        planned = np.concatenate(dense)
-        label = np.concatenate([np.full(len(c), k) for k, c in enumerate(dense)])
-        _, nearest = cKDTree(planned).query(points)
-        # the seam cut runs first: its points are the opening run nearest to it (a later point
-        # that happens to lie nearer the seam cut belongs to a side cut all the same)
-        # (it ends where ten points in a row lie nearer another cut: a blend or a side cut
-        # passing close by can take a point or two before that)
-        off = (label[nearest] != 0).astype(np.int64)
-        run = np.convolve(off, np.ones(10, np.int64), mode="valid")
-        ends = np.nonzero(run == 10)[0]
-        k = int(ends[0]) if len(ends) else len(points)
-        return [ExecutedPass("seam", points[:k]), ExecutedPass("residual", points[k:])]
+    def _executed_passes(
+        points: NDArray[np.float64], waypoints: NDArray[np.int64], ctx: dict[str, Any]
+    ) -> list[ExecutedPass]:
+        """The pass's executed tool-tip points, split by the cut they belong to: the seam cut
+        (planned first) follows the seam, and its error against the true seam is the path's;
+        leftover and side cuts are aimed at flash beside it."""
+        if ctx.get("residual") or len(points) == 0:
+            return [ExecutedPass("residual" if ctx.get("residual") else "seam", points)]
+        seam = np.asarray(waypoints) < ctx["cut_waypoints"][0]
+        passes = [ExecutedPass("seam", points[seam])]
+        if not seam.all():
+            passes.append(ExecutedPass("residual", points[~seam]))
+        return passes
 
     def _miter_ends(
         self, task: CornerTask, corner: NDArray[np.float64], direction: NDArray[np.float64]

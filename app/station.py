@@ -185,19 +185,22 @@ class Station:
         # The top face is flat and level: its normal is the base z axis.
         return plan(centerline_base, (0.0, 0.0, 1.0), planner_config(c, tcp_x))
 
-    def after_pass(self, task: CornerTask, toolpath: Any) -> Array:
-        """Tool-tip points that cut during the pass. On the sim station they come from the
-        robot's executed-trajectory log and cut the simulated flash; a real station reports
-        the planned tool-on waypoints (what the controller was told to follow)."""
+    def after_pass(self, task: CornerTask, toolpath: Any) -> tuple[Array, NDArray[np.int64]]:
+        """Tool-tip points that cut during the pass, with the waypoint each was running to. On
+        the sim station they come from the robot's executed-trajectory log and cut the simulated
+        flash; a real station reports the planned tool-on waypoints (what the controller was
+        told to follow)."""
         log = getattr(self.robot, "trajectory", None)
         if self.world is None or log is None:
-            return np.asarray(toolpath.positions[toolpath.tool_on], dtype=np.float64)
+            on = np.asarray(toolpath.tool_on, dtype=bool)
+            points = np.asarray(toolpath.positions[on], dtype=np.float64)
+            return points, np.nonzero(on)[0].astype(np.int64)
         samples = log.since(self._pass_mark)
         self._pass_mark = log.mark()
         tip = samples.tcp_positions[samples.tool_on]
         if len(tip):
             self.world.cut(tip)
-        return tip
+        return tip, samples.waypoint[samples.tool_on]
 
     def truth(self, task: CornerTask, executed: list[ExecutedPass]) -> dict[str, Any]:
         if self.world is None:

@@ -44,13 +44,15 @@ FAULT_KINDS = ("protective_stop", "emergency_stop", "connection_lost")
 @dataclass(frozen=True)
 class TrajectorySamples:
     """Executed samples. t (k,) s; q (k, 6) rad; tcp_pose (k, 6) UR poses; tool_on (k,) bool;
-    move (k,) int: which motion command produced the sample (0, 1, ...)."""
+    move (k,) int: which motion command produced the sample (0, 1, ...); waypoint (k,) int: the
+    index, in that command's path, of the waypoint being run to (-1 for a joint move)."""
 
     t: Array
     q: Array
     tcp_pose: Array
     tool_on: NDArray[np.bool_]
     move: NDArray[np.int64]
+    waypoint: NDArray[np.int64]
 
     @property
     def tcp_positions(self) -> Array:
@@ -89,6 +91,7 @@ class TrajectoryLog:
                     np.zeros((0, 6)),
                     np.zeros(0, bool),
                     np.zeros(0, np.int64),
+                    np.zeros(0, np.int64),
                 )
             else:
                 self._cache = TrajectorySamples(
@@ -97,6 +100,7 @@ class TrajectoryLog:
                     np.concatenate([c.tcp_pose for c in self._chunks]),
                     np.concatenate([c.tool_on for c in self._chunks]),
                     np.concatenate([c.move for c in self._chunks]),
+                    np.concatenate([c.waypoint for c in self._chunks]),
                 )
                 self._chunks = [self._cache]
         return self._cache
@@ -104,7 +108,12 @@ class TrajectoryLog:
     def since(self, mark: int) -> TrajectorySamples:
         s = self.samples()
         return TrajectorySamples(
-            s.t[mark:], s.q[mark:], s.tcp_pose[mark:], s.tool_on[mark:], s.move[mark:]
+            s.t[mark:],
+            s.q[mark:],
+            s.tcp_pose[mark:],
+            s.tool_on[mark:],
+            s.move[mark:],
+            s.waypoint[mark:],
         )
 
     def clear(self) -> None:
@@ -206,18 +215,26 @@ class SimRobot(Robot):
             return commanded
         return commanded & bool(self.tool_state_source())
 
-    def _execute(self, t_rel: Array, q: Array, tool_on: NDArray[np.bool_], kind: str) -> None:
+    def _execute(
+        self,
+        t_rel: Array,
+        q: Array,
+        tool_on: NDArray[np.bool_],
+        kind: str,
+        waypoint: NDArray[np.int64] | None = None,
+    ) -> None:
         """Log the samples, honouring an injected fault inside the move's time span."""
         t_abs = self._t + t_rel
+        if waypoint is None:
+            waypoint = np.full(len(t_abs), -1, np.int64)
         fault = self._faults[0] if self._faults and self._faults[0].at_time_s <= t_abs[-1] else None
         if fault is not None:
             keep = t_abs <= max(fault.at_time_s, t_abs[0])
-            t_abs, q, tool_on = t_abs[keep], q[keep], tool_on[keep]
+            t_abs, q, tool_on, waypoint = t_abs[keep], q[keep], tool_on[keep], waypoint[keep]
         self.command_log.append((kind, self._t))
         tcp = self.kinematics.fk_pose_many(q)
-        self.trajectory.append(
-            TrajectorySamples(t_abs, q, tcp, tool_on, np.full(len(t_abs), self._moves, np.int64))
-        )
+        moves = np.full(len(t_abs), self._moves, np.int64)
+        self.trajectory.append(TrajectorySamples(t_abs, q, tcp, tool_on, moves, waypoint))
         self._moves += 1
         duration = (t_abs[-1] - self._t) if len(t_abs) else 0.0
         if self.config.realtime_factor > 0 and duration > 0:
@@ -287,8 +304,9 @@ class SimRobot(Robot):
             qs[k] = sol
             q_ref = sol
         qs[-1] = refs[-1]  # end exactly in the validated configuration
-        commanded = toolpath.tool_on[np.clip(prof.segment, 0, len(toolpath) - 1)]
-        self._execute(prof.t, qs, self._tool_on(commanded), kind)
+        waypoint = np.clip(prof.segment, 0, len(toolpath) - 1).astype(np.int64)
+        commanded = toolpath.tool_on[waypoint]
+        self._execute(prof.t, qs, self._tool_on(commanded), kind, waypoint)
 
 
 def _trapezoid(

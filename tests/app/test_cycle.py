@@ -118,7 +118,7 @@ class ScriptedStation:
         )
 
     def after_pass(self, task, toolpath):
-        return toolpath.positions[toolpath.tool_on]
+        return toolpath.positions[toolpath.tool_on], np.nonzero(toolpath.tool_on)[0]
 
     def truth(self, task, executed):
         return {}
@@ -391,16 +391,17 @@ def test_flash_wider_than_a_cut_gets_side_cuts_in_the_same_pass() -> None:
 
 def test_executed_points_split_into_the_seam_cut_and_the_cuts_beside_it() -> None:
     seam = np.column_stack([np.linspace(0, 0.1, 51), np.zeros(51), np.zeros(51)])
-    side = seam[10:30] + np.array([0.0, 0.003, 0.0])
+    side = seam[:20] + np.array([0.0, 0.0005, 0.0])  # starts right beside the seam cut's start
     executed = np.concatenate([seam, side[::-1]])
-    executed[20] = side[5]  # a blend that strays nearer the side cut for one point
-    ctx = {"cut_positions": [seam, side]}
-    passes = CleaningCycle._executed_passes(executed, ctx)
+    # the seam cut's toolpath has 55 waypoints (approach and retreat included), the side cut's 24
+    waypoints = np.concatenate([np.arange(2, 53), 55 + np.arange(2, 22)])
+    ctx = {"cut_waypoints": [55, 24]}
+    passes = CleaningCycle._executed_passes(executed, waypoints, ctx)
     assert [p.kind for p in passes] == ["seam", "residual"]
-    assert len(passes[0].points) == 51 and len(passes[1].points) == 20
-    only = CleaningCycle._executed_passes(seam, {"cut_positions": [seam]})
+    assert np.array_equal(passes[0].points, seam) and len(passes[1].points) == 20
+    only = CleaningCycle._executed_passes(seam, np.arange(51), {"cut_waypoints": [51]})
     assert [p.kind for p in only] == ["seam"]
     leftover = CleaningCycle._executed_passes(
-        seam, {"cut_positions": [seam, side], "residual": True}
+        seam, np.arange(51), {"cut_waypoints": [55, 24], "residual": True}
     )
     assert [p.kind for p in leftover] == ["residual"]

@@ -151,3 +151,17 @@ def test_emergency_stop_and_connection_loss(robot: SimRobot) -> None:
     assert not robot.is_connected
     with pytest.raises(ValueError, match="fault kind"):
         robot.inject_fault("meteor", after_s=1)
+
+
+def test_samples_record_the_waypoint_they_run_to(robot: SimRobot) -> None:
+    tp = line_path(n=20)
+    mark = robot.trajectory.mark()
+    robot.move_path(tp)
+    s = robot.trajectory.since(mark)
+    assert np.all(np.diff(s.waypoint) >= 0) and s.waypoint[-1] == len(tp) - 1
+    # each sample lies on the segment into its waypoint (y grows along the line)
+    y = s.tcp_positions[:, 1]
+    k = s.waypoint[1:]
+    assert np.all(y[1:] <= tp.positions[k, 1] + 1e-6)
+    robot.move_joints(robot.state().q)  # a joint move runs to no waypoint
+    assert np.all(robot.trajectory.since(mark + len(s)).waypoint == -1)
