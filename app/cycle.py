@@ -69,7 +69,6 @@ class CycleSettings:
     max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
     min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
     seam_corridor_m: float = 0.008  # detections must lie this close to the located seam line
-    residual_fraction: float = 0.25  # after a pass, pieces shorter than this x miter are leftovers
     residual_lane_m: float = 0.004  # leftovers wider across the seam get one cut per lane
     # After a pass, the segmenter also looks along the located seam line itself (its
     # ``along_line``, where it has one) and pieces scoring at least this count as flash left:
@@ -473,30 +472,12 @@ class CleaningCycle:
             record.message = f"seam still seen after {record.passes} passes (pass limit)"
             return Phase.FLAGGED
         best = seam_mask
-        residual = False
-        try:
-            path = centerline_from_mask(best.mask)
-            centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
-            points = centerline_to_base(
-                centerline_px, camera, base_from_flange, task.profile_height_m
-            )
-            lines_px = [centerline_px]
-        except (InputError, NothingFoundError) as exc:
-            if record.passes == 0:  # the first look must show one seam strip, not specks
-                record.message = f"seam mask gives no usable path: {exc}"
-                return Phase.FLAGGED
-            # After a pass, what is left is often a blob or two the tool's edge missed: too
-            # short (or too lumpy) to be a seam, but still flash.
-            residual = True
-        else:
-            # A piece much shorter than the miter is leftover flash the tool's edge missed, not
-            # the seam: its own centerline (often across the seam, for the edges of a bulge)
-            # says little about where the flash is; it is cut like any other leftover.
-            length = float(np.sum(np.linalg.norm(np.diff(points, axis=0), axis=1)))
-            miter = task.profile_width_m * np.sqrt(2.0)
-            residual = record.passes > 0 and length < self.settings.residual_fraction * miter
+        # After a pass the seam's centerline has been cut; what is left is flash the cut's
+        # edge missed: slivers along one side, blobs, a bulge's edges. Its own centerline
+        # (that of a sliver, or across the seam for a blob) is not where the seam runs, so it
+        # is cut like any leftover, in lanes along the located seam through every speck.
+        residual = record.passes > 0
         if residual:
-            # Leftovers are cut along the located seam direction, through every speck.
             pixels = np.argwhere(np.asarray(best.mask) > 0)[:, ::-1].astype(np.float64)
             on_plane = back_project_to_plane(
                 camera, pixels, base_from_camera, task.profile_height_m
@@ -514,6 +495,17 @@ class CleaningCycle:
             inspection["residual"] = True
             inspection["residual_cuts"] = len(cuts)
         else:
+            try:
+                path = centerline_from_mask(best.mask)
+            except (InputError, NothingFoundError) as exc:
+                # the first look must show one seam strip, not specks
+                record.message = f"seam mask gives no usable path: {exc}"
+                return Phase.FLAGGED
+            centerline_px = np.asarray(path.centerline_px, dtype=np.float64)
+            points = centerline_to_base(
+                centerline_px, camera, base_from_flange, task.profile_height_m
+            )
+            lines_px = [centerline_px]
             cuts = [points]
             side = self._side_cuts(best.mask, camera, base_from_camera, task, points, ctx)
             if side:

@@ -189,6 +189,15 @@ def test_leftover_specks_after_a_pass_get_a_residual_pass() -> None:
     assert record.inspections[1].get("residual") is True
 
 
+def test_a_long_sliver_after_a_pass_is_cut_as_leftover_not_as_a_new_seam() -> None:
+    sliver = np.zeros((480, 640), np.uint8)
+    sliver[245:248, 170:470] = 1  # the seam's whole length, along one edge of the first cut
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], [Detection(sliver, 0.9)], []])
+    record = run(station)
+    assert record.status == "clean" and record.passes == 2
+    assert record.inspections[1].get("residual") is True
+
+
 def test_specks_on_the_first_look_are_flagged_not_cut() -> None:
     speck = np.zeros((480, 640), np.uint8)
     speck[238:242, 300:304] = 1
