@@ -103,6 +103,11 @@ class Component:
     crop: NDArray[np.uint8]  # 0/1
     origin: tuple[int, int]  # image pixel of crop[0, 0]
     holes: int
+    # the blob's outer border as cv2.findContours traced it ((k, 1, 2) int32, image pixel
+    # centres, straight runs reduced to their ends): its convex hull is the hull of all the
+    # blob's pixels, which is what the farthest pair needs (a few dozen points, not
+    # thousands)
+    border: NDArray[np.int32] | None = None
 
 
 def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
@@ -155,7 +160,8 @@ def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
             width_px=area / max(length, 1.0),
             touches_border=x == 0 or y == 0 or x + w == w_img or y + h == h_img,
         )
-        out.append(Component(blob, crop, (x - pad, y - pad), int(holes[idx])))
+        border = np.asarray(c, np.int32)
+        out.append(Component(blob, crop, (x - pad, y - pad), int(holes[idx]), border))
     return out
 
 

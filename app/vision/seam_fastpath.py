@@ -175,36 +175,43 @@ def _field(
     return field
 
 
-def _ends(pix: Array) -> tuple[complex, complex, float]:
+def _ends(pix: Array, hull: NDArray[np.int32] | None = None) -> tuple[complex, complex, float]:
     """The farthest pair of a pixel set (row by row, as cv2.findNonZero gives them) as
-    complex points, and their distance. It is a pair of the hull's vertices, and the hull
-    of a pixel set is the hull of each row's two extremes: a few hundred points, not
-    thousands. A strip's hull has a few dozen vertices: all their pairs are compared at
+    complex points, and their distance. It is a pair of the hull's vertices (``hull``, in
+    the pixels' coordinates, when the caller has it: a component's, from its border), and
+    the hull of a pixel set is the hull of each row's two extremes: a few hundred points,
+    not thousands. A strip's hull has a few dozen vertices: all their pairs are compared at
     once (seam_ends.farthest_pair's calipers for a large hull)."""
-    ys = pix[:, 1]
-    first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
-    ext = pix[np.concatenate(([0], first - 1, first, [len(pix) - 1]))]
-    # integer pixel centres: OpenCV's integer hull, exact and cheaper than its float one
-    hull = cv2.convexHull(ext.astype(np.int32)).reshape(-1, 2).astype(np.float64)
-    if len(hull) > 256:
-        i, j, dist = farthest_pair(hull)
-        return complex(*hull[i]), complex(*hull[j]), dist
-    x, y = hull[:, 0], hull[:, 1]
-    dx, dy = x[:, None] - x, y[:, None] - y
-    d2 = dx * dx + dy * dy  # squared: no square root (hypot) per pair
-    k = int(d2.argmax())
-    i, j = divmod(k, len(hull))
-    return complex(*hull[i]), complex(*hull[j]), float(np.sqrt(d2.flat[k]))
+    if hull is None:
+        ys = pix[:, 1]
+        first = np.flatnonzero(ys[1:] != ys[:-1]) + 1
+        ext = pix[np.concatenate(([0], first - 1, first, [len(pix) - 1]))]
+        # integer pixel centres: OpenCV's integer hull, exact and cheaper than its float one
+        hf = cv2.convexHull(ext.astype(np.int32)).reshape(-1, 2).astype(np.float64)
+    else:
+        hf = hull.astype(np.float64)
+    if len(hf) > 256:
+        i, j, dist = farthest_pair(hf)
+    else:
+        x, y = hf[:, 0], hf[:, 1]
+        dx, dy = x[:, None] - x, y[:, None] - y
+        d2 = dx * dx + dy * dy  # squared: no square root (hypot) per pair
+        k = int(d2.argmax())
+        i, j = divmod(k, len(hf))
+        dist = float(np.sqrt(d2.flat[k]))
+    return complex(*hf[i]), complex(*hf[j]), dist
 
 
-def _coarse(pix: Array, o: FastOptions, pieces: bool = False) -> tuple[CArray, float] | None:
+def _coarse(
+    pix: Array, o: FastOptions, pieces: bool = False, hull: NDArray[np.int32] | None = None
+) -> tuple[CArray, float] | None:
     """Per-bin median across the end-to-end axis; None when the strip folds back over it.
 
     ``pix``: the blob's pixel centres (N, 2), row by row, as cv2.findNonZero gives them.
     Returns the coarse curve (complex, crop coordinates) and the bins' median extent across
     the axis (the strip's width over the cosine of its angle to the axis, plus a pixel).
     ``pieces``: the pixels of several pieces in line; bins in their gaps are interpolated."""
-    a, far, dist = _ends(pix)
+    a, far, dist = _ends(pix, hull)
     if dist < 2 * o.bin_px:
         return None
     z = pix.view(np.complex128).ravel()
@@ -455,6 +462,24 @@ def _hermite_gaps(
     return out
 
 
+def _crop_hull(comps: list[Component], origin: tuple[int, int]) -> NDArray[np.int32] | None:
+    """The convex hull of the components' pixels, in the crop of ``origin``, from their
+    borders (None when one of them does not carry its border)."""
+    borders: list[NDArray[np.int32]] = []
+    for c in comps:
+        if c.border is None:
+            return None
+        borders.append(c.border)
+    pts = borders[0] if len(borders) == 1 else np.concatenate(borders)
+    hull = np.asarray(cv2.convexHull(pts - np.array(origin, np.int32)), np.int32).reshape(-1, 2)
+    # Start at the rightmost (then lowest) vertex, where OpenCV's hull of a point set starts
+    # (a border's hull starts where the border does): which end of a farthest pair comes
+    # first, and so the direction the coarse bins run, is then that of the pixels' hull.
+    start = int(np.argmax(hull[:, 0].astype(np.int64) * 65536 + hull[:, 1]))
+    out: NDArray[np.int32] = np.concatenate((hull[start:], hull[:start])) if start else hull
+    return out
+
+
 def _pixels(crop: NDArray[np.uint8]) -> Array:
     """Pixel centres (N, 2) of a 0/1 crop, row by row."""
     out: Array = cv2.findNonZero(crop).reshape(-1, 2).astype(np.float64)
@@ -484,7 +509,7 @@ def fast_strip_centerline(
     folds back over its end-to-end axis, or too little of it has two edges): the caller then
     uses the outline method."""
     o = opts or _DEFAULTS
-    coarse = _coarse(_pixels(comp.crop), o)
+    coarse = _coarse(_pixels(comp.crop), o, hull=_crop_hull([comp], comp.origin))
     if coarse is None:
         return None
     return _centerline(
@@ -562,7 +587,8 @@ class FastSeam:
 
 def _axis(comp: Component) -> tuple[complex, complex]:
     """A blob's farthest pair of pixels (image coordinates, complex)."""
-    a, b, _ = _ends(_pixels(comp.crop))
+    hull = _crop_hull([comp], comp.origin)
+    a, b, _ = _ends(_pixels(comp.crop) if hull is None else np.empty((0, 2)), hull)
     o = complex(*comp.origin)
     return a + o, b + o
 
@@ -666,7 +692,7 @@ def fast_seam_centerline(
     strip, or the joined pieces, fold back over that axis: pieces side by side): the caller
     then uses the outline method."""
     o = opts or _DEFAULTS
-    coarse = _coarse(_pixels(main.crop), o)
+    coarse = _coarse(_pixels(main.crop), o, hull=_crop_hull([main], main.origin))
     if coarse is None:
         return None
     joined, loose = (
@@ -678,7 +704,7 @@ def fast_seam_centerline(
         crop, origin = main.crop, main.origin
     else:
         crop, origin = _union(joined)
-        coarse = _coarse(_pixels(crop), o, pieces=True)
+        coarse = _coarse(_pixels(crop), o, pieces=True, hull=_crop_hull(joined, origin))
         if coarse is None:
             return None
     touches = any(c.blob.touches_border for c in joined)

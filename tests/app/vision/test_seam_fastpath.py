@@ -8,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+import app.vision.seam_fastpath as fpm
 from app.vision.seam_contour import Component, binarize, components
 from app.vision.seam_fastpath import fast_strip_centerline
 from app.vision.seam_path import PathOptions, centerline_from_mask
@@ -159,3 +160,23 @@ def test_random_seams_accuracy_with_the_fast_option(seed: int) -> None:
     seam = centerline_from_mask(s.mask, options=PathOptions(fast=True))
     err = centerline_errors(seam.centerline_px, s.centerline_px)
     assert err["mean"] < 0.3 and err["p95"] < 1.2 and err["max"] < 2.0, err
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(st.integers(0, 2**31 - 1), st.integers(1, 3))
+def test_ends_from_the_border_hull_are_the_pixels_ends(seed: int, pieces: int) -> None:
+    """The farthest pair from the components' borders' hull (what the path uses) is the
+    pixels' own, in the same order: the same coarse line, bit for bit."""
+    rng = np.random.default_rng(seed)
+    mask = np.zeros((480, 640), np.uint8)
+    for _ in range(pieces):
+        pts = rng.uniform((20, 20), (620, 460), size=(int(rng.integers(2, 5)), 2))
+        cv2.polylines(mask, [pts.astype(np.int32)], False, 255, int(rng.integers(3, 15)))
+    comps = components(binarize(mask))
+    for c in comps:
+        from_pixels = fpm._ends(fpm._pixels(c.crop))
+        assert fpm._ends(np.empty((0, 2)), fpm._crop_hull([c], c.origin)) == from_pixels
+    if len(comps) > 1:  # a union of pieces (the joined seam's crop)
+        crop, origin = fpm._union(comps)
+        hull = fpm._crop_hull(comps, origin)
+        assert fpm._ends(np.empty((0, 2)), hull) == fpm._ends(fpm._pixels(crop))
