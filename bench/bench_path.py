@@ -1,7 +1,7 @@
 """Benchmark of the seam path: accuracy against true centerlines, speed, and the original
 algorithm on the same masks.
 
-  python -m bench.run_all --only path      (or: python -m bench.bench_path [OUT_DIR])
+  python -m bench.run_all --only path      (or: python -m bench.bench_path [OUT_DIR [FIGURES]])
 
 Masks:
 - ``synthetic``: 100 masks from app.vision.seam_synth (curved, wavy, any angle, 7-20 px wide,
@@ -16,8 +16,11 @@ Masks:
 Errors are distances from the truth's points over the middle 90 % of its arc length to the
 path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
 whose every such point is within 2 px; the endpoint error (the larger of the two ends'
-distances). ``ms`` is what the path reports (wall clock of centerline_from_mask); CPU ms is
-measured alongside because the benchmark machine is shared. ``wrist.cli``: the ``ms`` that
+distances); ``worst_masks``: the five masks whose path strays farthest (index, max px,
+where), and with FIGURES > 0 that many of them drawn per set
+(``OUT_DIR/path_worst_<set>_<index>.png``, bench/path_figures.py). ``ms`` is what the
+path reports (wall clock of centerline_from_mask); CPU ms is measured alongside because
+the benchmark machine is shared. ``wrist.cli``: the ``ms`` that
 ``seampath path`` reports, one process per mask, on the first ``n_cli`` wrist masks (the
 first call of a process; seam_path warms itself up at import so that it carries no one-time
 set-up). The original algorithm
@@ -51,8 +54,15 @@ def _middle(truth: np.ndarray, middle: float = 0.9) -> np.ndarray:
     return out
 
 
-def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> dict[str, Any]:
+def _score(
+    cases: list[tuple[np.ndarray, np.ndarray]],
+    literal_every: int,
+    tag: str = "",
+    figures: int = 0,
+    out_dir: Path | None = None,
+) -> dict[str, Any]:
     dists: list[np.ndarray] = []
+    scored: list[tuple[int, np.ndarray, np.ndarray]] = []  # mask index, path, distances
     per_max: list[float] = []
     endpoint: list[float] = []
     ms: list[float] = []
@@ -75,6 +85,7 @@ def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> di
         ms.append(seam.ms)
         d = point_to_polyline(_middle(truth), seam.centerline_px)
         dists.append(d)
+        scored.append((k, seam.centerline_px, d))
         per_max.append(float(d.max()))
         endpoint.append(centerline_errors(seam.centerline_px, truth)["endpoint"])
         if literal_every and k % literal_every == 0:
@@ -103,6 +114,22 @@ def _score(cases: list[tuple[np.ndarray, np.ndarray]], literal_every: int) -> di
         "cpu_ms_median": round(float(np.median(cpu_ms)), 3),
         "cpu_ms_p95": round(float(np.percentile(cpu_ms, 95)), 3),
     }
+    # the masks whose path strays farthest from the truth: index (in this set's order),
+    # max px, and where (the truth's point), to look at them (``figures``: PNGs of them)
+    worst = sorted(scored, key=lambda r: -float(r[2].max()))[:5]
+    out["worst_masks"] = [
+        {
+            "mask": k,
+            "max_px": round(float(d.max()), 3),
+            "at_px": np.round(_middle(cases[k][1])[int(np.argmax(d))], 1).tolist(),
+        }
+        for k, _, d in worst
+    ]
+    if figures and out_dir is not None:
+        from bench.path_figures import write_worst
+
+        for k, line, d in worst[:figures]:
+            write_worst(out_dir, tag, k, cases[k][0], _middle(cases[k][1]), line, d)
     if lit_s:
         lp = np.concatenate(lit_d)
         out["original"] = {
@@ -190,22 +217,28 @@ def main(
     n_wrist: int = 40,
     literal_every: int = 10,
     n_cli: int = 5,
+    figures: int = 0,
 ) -> dict[str, Any]:
-    """Run the benchmark; returns the figures (bench.run_all writes them as JSON)."""
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    """Run the benchmark; returns the figures (bench.run_all writes them as JSON).
+    ``figures``: PNGs of that many worst masks of each set in ``out_dir``
+    (bench/path_figures.py)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
     result: dict[str, Any] = {"seed": SEED}
     t0 = time.perf_counter()
-    result["synthetic"] = _score(synthetic_cases(n_synthetic), literal_every)
+    result["synthetic"] = _score(
+        synthetic_cases(n_synthetic), literal_every, "synthetic", figures, out_dir
+    )
     result["synthetic"]["render_s"] = round(time.perf_counter() - t0, 1)
     if n_wrist > 0:
         t0 = time.perf_counter()
         cases, partly_cleaned = wrist_cases(n_wrist)
         if cases:
-            result["wrist"] = _score(cases, literal_every)
+            result["wrist"] = _score(cases, literal_every, "wrist", figures, out_dir)
             result["wrist"]["partly_cleaned_left_out"] = partly_cleaned
             result["wrist"]["render_s"] = round(time.perf_counter() - t0, 1)
             if n_cli > 0:
-                result["wrist"]["cli"] = cli_ms(cases, Path(out_dir), n_cli)
+                result["wrist"]["cli"] = cli_ms(cases, out_dir, n_cli)
         else:
             result["wrist"] = "datasets.synthetic.wrist_set not available"
     return result
@@ -214,4 +247,6 @@ def main(
 if __name__ == "__main__":
     import json
 
-    print(json.dumps(main(sys.argv[1] if len(sys.argv) > 1 else "bench/results"), indent=2))
+    # python -m bench.bench_path [OUT_DIR [FIGURES]]
+    out = sys.argv[1] if len(sys.argv) > 1 else "bench/results"
+    print(json.dumps(main(out, figures=int(sys.argv[2]) if len(sys.argv) > 2 else 0), indent=2))
