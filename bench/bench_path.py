@@ -12,6 +12,11 @@ Masks:
   truth is the whole original seam while the mask holds only what is left of it, so no
   centerline of the mask can reach the truth's missing stretches. They are counted
   (``partly_cleaned_left_out``) and drawn on top of the ``n_wrist`` scored masks.
+- ``alt``: ``n_alt`` masks of the independent second wrist renderer
+  (datasets.synthetic.alt_wrist, written from the hidden set's description: wavy flash of
+  varying width, long blobs of melt, squeeze-out at the outer corner, short breaks) with its
+  true centerlines (the flash's wave, not the mask's middle), when that module is present
+  (~0.4 s an image).
 
 Errors are distances from the truth's points over the middle 90 % of its arc length to the
 path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
@@ -181,6 +186,25 @@ def wrist_cases(n: int, seed: int = SEED) -> tuple[list[tuple[np.ndarray, np.nda
     return out, partly_cleaned
 
 
+def alt_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` masks and true centerlines of the independent alternative wrist renderer
+    (datasets.synthetic.alt_wrist, a proxy for the hidden set; [] when it is absent)."""
+    try:
+        from datasets.synthetic.alt_wrist import alt_sample
+    except ImportError:
+        return []
+    out: list[tuple[np.ndarray, np.ndarray]] = []
+    k = 0
+    while len(out) < n and k < 3 * n:
+        _, mask, rec = alt_sample(seed, k)
+        k += 1
+        truth = np.asarray(rec["centerline_px"], dtype=np.float64)
+        if rec["negative"] or len(truth) < 10:
+            continue
+        out.append((mask.astype(np.uint8) * 255, truth))
+    return out
+
+
 def cli_ms(cases: list[tuple[np.ndarray, np.ndarray]], out_dir: Path, n: int = 5) -> dict[str, Any]:
     """``ms`` as ``seampath path`` reports it, one process per mask (the first call of a
     process: what a caller running the command per mask sees), on the first ``n`` masks."""
@@ -218,6 +242,7 @@ def main(
     literal_every: int = 10,
     n_cli: int = 5,
     figures: int = 0,
+    n_alt: int = 60,
 ) -> dict[str, Any]:
     """Run the benchmark; returns the figures (bench.run_all writes them as JSON).
     ``figures``: PNGs of that many worst masks of each set in ``out_dir``
@@ -241,6 +266,14 @@ def main(
                 result["wrist"]["cli"] = cli_ms(cases, out_dir, n_cli)
         else:
             result["wrist"] = "datasets.synthetic.wrist_set not available"
+    if n_alt > 0:
+        t0 = time.perf_counter()
+        alt = alt_cases(n_alt)
+        if alt:
+            result["alt"] = _score(alt, literal_every, "alt", figures, out_dir)
+            result["alt"]["render_s"] = round(time.perf_counter() - t0, 1)
+        else:
+            result["alt"] = "datasets.synthetic.alt_wrist not available"
     return result
 
 
