@@ -198,7 +198,9 @@ def alt_sample(seed: int, index: int) -> tuple[np.ndarray, np.ndarray, dict[str,
     g = (uu - WIDTH / 2) * light[0] + (vv - HEIGHT / 2) * light[1]
     gain = rng.uniform(0.75, 1.15) * (1 + rng.uniform(0.1, 0.35) * g / WIDTH)
     gain *= 1 - rng.uniform(0.1, 0.3) * (((uu - WIDTH / 2) ** 2 + (vv - HEIGHT / 2) ** 2) / 400**2)
-    img = (img * gain[..., None] * 255.0).astype(np.float32)
+    img = img * gain[..., None]
+    img = img / max(1.0, float(np.percentile(img, 99.5)) / 0.94)  # auto-exposure: no clipping
+    img = (img * 255.0).astype(np.float32)
     img = cv2.GaussianBlur(img, (0, 0), rng.uniform(0.3, 0.9))
     img = img + rng.normal(0, rng.uniform(1.0, 4.0), img.shape)
     bgr = np.clip(img[..., ::-1], 0, 255).astype(np.uint8)
