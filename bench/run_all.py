@@ -17,6 +17,7 @@ BENCHMARKS: dict[str, str] = {
     "locate": "bench.bench_locate",
     "path": "bench.bench_path",
     "segment": "bench.bench_segment",
+    "segment_alt": "bench.bench_segment_alt",
     "robot": "bench.bench_robot",
     "station": "bench.bench_station",
     "calibration": "bench.bench_calibration",
