@@ -14,6 +14,14 @@ stopped (training resumes from its checkpoint):
    ``--stage3-minutes`` on stage 2's images plus a hard set of ``--hard-n`` images with many
    cleaned corners and imperfect passes (knife traces: the false seam the model confused most);
    ``--stage3-minutes 0`` skips it;
+3c. stage 4: configs/train_seam_refiner_continue.yaml (the refiner alone, half the learning rate)
+   from stage 3's weights for ``--stage4-minutes`` on stage 3's images plus a second hard set of
+   ``--hard2-n`` images (half of them seams after an imperfect pass); ``--stage4-minutes 0``
+   skips it;
+3d. stage 5: the same recipe from stage 4's weights for ``--stage5-minutes`` on stage 4's images
+   plus two sets of ``--alt-n`` images from the second, independent renderer
+   (``datasets.synthetic.alt_wrist``: rounded, glossy beads, which our renderer does not draw);
+   ``--stage5-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -39,13 +47,19 @@ MANIFEST = WEIGHTS.with_suffix(".json")
 CONFIG = REPO / "configs" / "train_seam.yaml"
 CONFIG_STAGE2 = REPO / "configs" / "train_seam_continue.yaml"
 CONFIG_STAGE3 = REPO / "configs" / "train_seam_refiner.yaml"
+CONFIG_STAGE4 = REPO / "configs" / "train_seam_refiner_continue.yaml"
 HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
+HARD2_MIX = {"negative_fraction": 0.3, "partly_cleaned_fraction": 0.5}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
+ALT_GENERATOR = "datasets.synthetic.alt_wrist.write_alt_wrist_set"
+ALT_TUNE_SEED, ALT_TEST_SEED = 41, 31  # 60 images each
 
 
-def _complete(path: Path, n: int, seed: int, mix: dict[str, float] | None = None) -> bool:
+def _complete(
+    path: Path, n: int, seed: int, mix: dict[str, float] | None = None, generator: str = GENERATOR
+) -> bool:
     """True when ``path`` holds the set of ``n`` images drawn with ``seed`` and the fractions
-    ``mix`` (its marker file)."""
+    ``mix`` by ``generator`` (its marker file)."""
     marker = path / "seampath_set.json"
     if not (marker.is_file() and (path / "annotations.json").is_file()):
         return False
@@ -53,20 +67,33 @@ def _complete(path: Path, n: int, seed: int, mix: dict[str, float] | None = None
         info = json.loads(marker.read_text())
     except ValueError:
         return False
-    return info.get("n") == n and info.get("seed") == seed and info.get("mix") == mix
+    return (
+        info.get("n") == n
+        and info.get("seed") == seed
+        and info.get("mix") == mix
+        and info.get("generator", GENERATOR) == generator
+    )
 
 
-def make_set(path: Path, n: int, seed: int, mix: dict[str, float] | None = None) -> Path:
+def make_set(
+    path: Path, n: int, seed: int, mix: dict[str, float] | None = None, alt: bool = False
+) -> Path:
     """Render a wrist set unless the same one is already there (so a rerun resumes). ``mix``:
-    ``negative_fraction`` / ``partly_cleaned_fraction`` other than the generator's defaults."""
+    ``negative_fraction`` / ``partly_cleaned_fraction`` other than the generator's defaults;
+    ``alt``: from the second renderer (``datasets.synthetic.alt_wrist``) instead."""
     from app.io_utils import write_json
+    from datasets.synthetic.alt_wrist import write_alt_wrist_set
     from datasets.synthetic.wrist_set import write_wrist_set
 
-    if not _complete(path, n, seed, mix):
+    generator = ALT_GENERATOR if alt else GENERATOR
+    if not _complete(path, n, seed, mix, generator):
         if path.exists():
             shutil.rmtree(path)
-        write_wrist_set(path, n=n, seed=seed, **(mix or {}))
-        marker = {"n": n, "seed": seed, "generator": GENERATOR, "mix": mix}
+        if alt:
+            write_alt_wrist_set(path, n=n, seed=seed)
+        else:
+            write_wrist_set(path, n=n, seed=seed, **(mix or {}))
+        marker = {"n": n, "seed": seed, "generator": generator, "mix": mix}
         write_json(path / "seampath_set.json", marker)
     return path
 
@@ -107,6 +134,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stage3-minutes", type=float, default=60.0)
     parser.add_argument("--hard-n", type=int, default=300, help="stage 3's hard images")
     parser.add_argument("--hard-seed", type=int, default=505)
+    parser.add_argument("--stage4-minutes", type=float, default=38.5)
+    parser.add_argument("--hard2-n", type=int, default=300, help="stage 4's second hard set")
+    parser.add_argument("--hard2-seed", type=int, default=606)
+    parser.add_argument("--stage5-minutes", type=float, default=60.0)
+    parser.add_argument("--alt-n", type=int, default=300, help="stage 5: images per alt set")
+    parser.add_argument("--alt-seeds", type=int, nargs=2, default=[11, 12])
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -124,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from app.config import load_config
     from app.io_utils import atomic_write, write_json
-    from models.seam.data import load_dataset
+    from models.seam.data import load_dataset, load_datasets
     from models.seam.evaluate import choose_score_threshold, evaluate_segmenter
     from models.seam.export import export_weights
     from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter
@@ -138,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         "val": make_set(root / "val", args.val_n, args.val_seed),
     }
     command = "python -m models.seam.train_default " + " ".join(
-        f"--{k.replace('_', '-')} {v}"
+        f"--{k.replace('_', '-')} {' '.join(map(str, v)) if isinstance(v, list) else v}"
         for k, v in vars(args).items()
         if k not in ("out", "no_ship", "note")
     )
@@ -177,6 +210,26 @@ def main(argv: list[str] | None = None) -> int:
         _stage(run3, sets, CONFIG_STAGE3, args.stage3_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE3.relative_to(REPO)), "run": run3})
         run = run3
+    if args.stage4_minutes > 0:
+        data["hard2"] = make_set(root / "hard2", args.hard2_n, args.hard2_seed, HARD2_MIX)
+        sets = [data.get("train2", data["train"]), data["hard2"]]
+        if "hard" in data:
+            sets.insert(1, data["hard"])
+        run4 = args.out / "run4"
+        _stage(run4, sets, CONFIG_STAGE4, args.stage4_minutes, run / "model.pt")
+        stages_run.append({"config": str(CONFIG_STAGE4.relative_to(REPO)), "run": run4})
+        run = run4
+    if args.stage5_minutes > 0:
+        alts = [
+            make_set(root / f"alt{k}", args.alt_n, sd, alt=True)
+            for k, sd in enumerate(args.alt_seeds)
+        ]
+        sets = [data.get("train2", data["train"])]
+        sets += [data[k] for k in ("hard", "hard2") if k in data] + alts
+        run5 = args.out / "run5"
+        _stage(run5, sets, CONFIG_STAGE4, args.stage5_minutes, run / "model.pt")
+        stages_run.append({"config": str(CONFIG_STAGE4.relative_to(REPO)), "run": run5})
+        run = run5
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
     training_stages = [
@@ -196,8 +249,12 @@ def main(argv: list[str] | None = None) -> int:
     export_weights(run / "model.pt", shipped, inference=inference)
     # the operating threshold, chosen on a tuning set of its own (not val, not test)
     data["tune"] = make_set(root / "tune", args.tune_n, args.tune_seed)
+    tune_sets = [data["tune"]]
+    if args.stage5_minutes > 0:  # a model trained on both renderers is tuned on both
+        data["tune_alt"] = make_set(root / "tune_alt", 60, ALT_TUNE_SEED, alt=True)
+        tune_sets.append(data["tune_alt"])
     choice = choose_score_threshold(
-        SeamSegmenter.load(shipped, device=args.device), load_dataset(data["tune"])
+        SeamSegmenter.load(shipped, device=args.device), load_datasets(tune_sets)
     )
     inference["score_threshold"] = choice["threshold"]
     export_weights(run / "model.pt", shipped, inference=inference)
@@ -205,6 +262,8 @@ def main(argv: list[str] | None = None) -> int:
     val_metrics = evaluate_segmenter(seg, load_dataset(data["val"]))
     val_metrics["train"] = train_info
     test = evaluate_segmenter(seg, load_dataset(data["test"]), out_dir=args.out / "test_eval")
+    data["test_alt"] = make_set(root / "test_alt", 60, ALT_TEST_SEED, alt=True)
+    test_alt = evaluate_segmenter(seg, load_dataset(data["test_alt"]))
     stages = stage_table(shipped, data["test"], args.device)
     stages["refine_2_passes"] = {k: test[k] for k in ("segm", "mean_iou", "ms_per_image")}
     manifest = {
@@ -219,10 +278,20 @@ def main(argv: list[str] | None = None) -> int:
             "train": {"images": args.train_n, "seed": args.train_seed},
             "train_stage2": {"images": args.stage2_train_n, "seed": args.train_seed},
             "hard_stage3": {"images": args.hard_n, "seed": args.hard_seed, **HARD_MIX},
+            "hard_stage4": {"images": args.hard2_n, "seed": args.hard2_seed, **HARD2_MIX},
+            "alt_stage5": {
+                "generator": ALT_GENERATOR,
+                "images": args.alt_n,
+                "seeds": list(args.alt_seeds),
+            },
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
         },
-        "minutes": args.minutes + args.stage2_minutes + args.stage3_minutes,
+        "minutes": args.minutes
+        + args.stage2_minutes
+        + args.stage3_minutes
+        + args.stage4_minutes
+        + args.stage5_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")
@@ -242,6 +311,11 @@ def main(argv: list[str] | None = None) -> int:
             },
             "val": {
                 k: val_metrics[k] for k in ("images", "segm", "mean_iou", "false_positive_images")
+            },
+            # the second renderer's images (seen in stage 5, so not zero-shot when it ran)
+            "test_alt_renderer": {
+                k: test_alt[k]
+                for k in ("images", "segm", "mean_iou", "false_positive_images", "missed_seams")
             },
             "stages_on_test": stages,
         },
