@@ -15,3 +15,5 @@ refiner_batch: 8
 refiner_line_p: 0.35
 mine_minutes: 15.0
 checkpoint_minutes: 3.0
+# stage 2 trains the whole detector on from stage 1 (not a fine-tune to a few images)
+freeze_backbone: false

@@ -31,7 +31,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--config", help="training recipe YAML (default: built-in CPU recipe)")
     parser.add_argument("--seed", type=int, help="override the config's seed")
     parser.add_argument("--threads", type=int, default=2, help="CPU threads for torch")
-    parser.add_argument("--freeze-backbone", action="store_true", help="train heads only")
+    parser.add_argument(
+        "--freeze-backbone",
+        action="store_true",
+        help="train the detector's heads only (the default with --init)",
+    )
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

@@ -91,7 +91,10 @@ class TrainConfig(Config):
     # refiner learns to reject exactly the false seams the detector proposes; 0 = never
     mine_minutes: float = Field(15.0, ge=0.0)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
-    freeze_backbone: bool = False
+    # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
+    # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
+    # training everything lost 2 of 49 seams (AP50 1.000 -> 0.950), frozen it kept them all
+    freeze_backbone: bool | None = None
     checkpoint_minutes: float = 3.0
     max_steps: int | None = None  # per stage; for tests and smoke runs
     val_max_images: int = 200
@@ -295,7 +298,12 @@ class Trainer:
             lr_scale = cfg.init_lr_scale
         self.lr_scale = lr_scale
         self.init = init
-        if cfg.freeze_backbone:
+        frozen = cfg.freeze_backbone
+        if frozen is None:  # a resumed run keeps what it started with
+            started = (resume_ckpt or {}).get("train") or {}
+            frozen = bool(started.get("backbone_frozen", init_ckpt is not None))
+        self.backbone_frozen = frozen
+        if frozen:
             set_backbone_trainable(self.detector, False)
         self.detector.to(self.device)
         self.refiner.to(self.device)
@@ -349,6 +357,7 @@ class Trainer:
                 "torch_rng": torch.get_rng_state(),
                 "np_rng": self.rng.bit_generator.state,
                 "lr_scale": self.lr_scale,
+                "backbone_frozen": self.backbone_frozen,
             }
         return payload
 
@@ -513,7 +522,7 @@ class Trainer:
         return "detector" if t.item() == 0.0 else "refiner"
 
     def _detector_step(self, max_side: int) -> dict[str, float]:
-        train_mode(self.detector, backbone_frozen=self.cfg.freeze_backbone)
+        train_mode(self.detector, backbone_frozen=self.backbone_frozen)
         images, targets = [], []
         for _ in range(self.cfg.batch_size):
             i = int(self.rng.integers(len(self.cache)))
@@ -618,6 +627,7 @@ class Trainer:
                 "steps": dict(self.state["step"]),
                 "elapsed_s": {k: round(v, 1) for k, v in self.state["elapsed"].items()},
                 "init": self.init,
+                "backbone_frozen": self.backbone_frozen,
                 "images": len(self.data),
                 "augment": asdict(self.aug),
             },

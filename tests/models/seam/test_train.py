@@ -87,7 +87,7 @@ def test_truncated_and_foreign_weights(tiny_run: Path, strip_set: Path, tmp_path
 
 
 def test_fine_tune_from_init(tiny_run: Path, strip_set: Path, tmp_path: Path) -> None:
-    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2, freeze_backbone=True)
+    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2)
     metrics = train(
         strip_set,
         tmp_path / "ft",
@@ -98,6 +98,9 @@ def test_fine_tune_from_init(tiny_run: Path, strip_set: Path, tmp_path: Path) ->
         progress=False,
     )
     assert metrics["train"]["init"].endswith("model.pt")
+    assert metrics["train"]["backbone_frozen"] is True  # fine-tuning keeps the backbone
+    ckpt = torch.load(tmp_path / "ft" / "checkpoint.pt", weights_only=True)
+    assert ckpt["train"]["backbone_frozen"] is True  # and a resumed run keeps it frozen
     assert metrics["split"].startswith("train")
     # the architecture's shape (tiny detector input) came from the init file
     assert (
