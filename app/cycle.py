@@ -344,7 +344,7 @@ class CleaningCycle:
             return self._inspect(task, record, ctx)
         if phase is Phase.PLAN:
             planned = [self.station.plan_cleaning(cut, task) for cut in ctx["cuts_base"]]
-            ctx["cut_waypoints"] = [len(tp) for tp in planned]
+            ctx["seam_waypoints"] = len(planned[0])  # the seam cut runs first
             toolpath = join_toolpaths(planned)
             # Validate before the tool spins up; move_path validates again before sending.
             report = self.station.robot.validate(toolpath)
@@ -572,9 +572,9 @@ class CleaningCycle:
         """The pass's executed tool-tip points, split by the cut they belong to: the seam cut
         (planned first) follows the seam, and its error against the true seam is the path's;
         leftover and side cuts are aimed at flash beside it."""
-        if ctx.get("residual") or len(points) == 0:
-            return [ExecutedPass("residual" if ctx.get("residual") else "seam", points)]
-        seam = np.asarray(waypoints) < ctx["cut_waypoints"][0]
+        if ctx.get("residual"):
+            return [ExecutedPass("residual", points)]
+        seam = np.asarray(waypoints) < ctx["seam_waypoints"]
         passes = [ExecutedPass("seam", points[seam])]
         if not seam.all():
             passes.append(ExecutedPass("residual", points[~seam]))

@@ -404,13 +404,13 @@ def test_executed_points_split_into_the_seam_cut_and_the_cuts_beside_it() -> Non
     executed = np.concatenate([seam, side[::-1]])
     # the seam cut's toolpath has 55 waypoints (approach and retreat included), the side cut's 24
     waypoints = np.concatenate([np.arange(2, 53), 55 + np.arange(2, 22)])
-    ctx = {"cut_waypoints": [55, 24]}
+    ctx = {"seam_waypoints": 55}
     passes = CleaningCycle._executed_passes(executed, waypoints, ctx)
     assert [p.kind for p in passes] == ["seam", "residual"]
     assert np.array_equal(passes[0].points, seam) and len(passes[1].points) == 20
-    only = CleaningCycle._executed_passes(seam, np.arange(51), {"cut_waypoints": [51]})
+    only = CleaningCycle._executed_passes(seam, np.arange(51), {"seam_waypoints": 51})
     assert [p.kind for p in only] == ["seam"]
     leftover = CleaningCycle._executed_passes(
-        seam, np.arange(51), {"cut_waypoints": [55, 24], "residual": True}
+        seam, np.arange(51), {"seam_waypoints": 55, "residual": True}
     )
     assert [p.kind for p in leftover] == ["residual"]
