@@ -469,6 +469,13 @@ class CleaningCycle:
                 record.message += f" ({off_line} detection(s) off the seam line ignored)"
             return Phase.DONE
         if record.passes >= self.settings.max_passes:
+            # the look that stopped the run is the one the person who takes over must see
+            if self.reporter:
+                name = self.reporter.wrist_overlay(
+                    record, frame.image, seam_mask, None, record.passes
+                )
+                if name:
+                    record.images.append(name)
             record.message = f"seam still seen after {record.passes} passes (pass limit)"
             return Phase.FLAGGED
         best = seam_mask

@@ -24,10 +24,14 @@ mask. This module reaches the same centre with a fixed, small number of whole-ar
    - where one edge is no edge (the image border cuts the strip there, or no crossing within
      reach): likewise from the other edge;
    - where both sides widen alike (squeeze-out fin at a corner) the midpoint stands.
-   Stations whose centre is not on the mask (a break in the strip, a curl the coarse curve
-   cut across) are dropped and their offsets interpolated from their neighbours. The offsets
-   are smoothed by a Gaussian over arc length and the stations moved by them.
-4. Tips: from the last station on the mask, along the end tangent, to the 0.5 crossing.
+   Stations whose centre is not well on the mask (a break in the strip, its edge, a curl
+   the coarse curve cut across) are dropped and their offsets interpolated from their
+   neighbours. The offsets are smoothed by a Gaussian over arc length and the stations
+   moved by them.
+4. Tips: a little inside each end (past the end cap, which the profiles see instead of the
+   sides), along the curve's direction over the last two widths, to the 0.5 crossing. The
+   coarse curve's ends are cut likewise before the first round: its last bins hold only a
+   corner of a slanted or forked end cap.
 
 Why not the outline: the outline (marching squares over the blurred mask) samples the same
 field along the *outline's* normals and then has to pair points of the two sides, which is
@@ -66,6 +70,9 @@ class FastOptions:
     tangent_sigma_px: float = 3.0  # smoothing of the curve before taking its tangent
     offset_sigma_px: float = 3.0  # Gaussian smoothing of the centre offsets along the curve
     end_trim: float = 0.6  # widths cut off the ends before they are prolonged again
+    end_look_widths: float = 2.0  # direction out of an end: chord over this many widths
+    coarse_trim: float = 1.0  # widths cut off the coarse curve's ends before round 0
+    min_centre_field: float = 0.9  # a station on less of the blurred mask is dropped
     reach: float = 1.0  # profiles reach this many widths (and the margin) to each side
     reach_margin_px: float = 3.0
     trend_px: float = 40.0  # running-median window of the width and of the midpoint
@@ -309,6 +316,11 @@ def _ends_dir(z: CArray, look: int) -> CArray:
     return out
 
 
+def _look(width: float, spacing: float, o: FastOptions) -> int:
+    """Samples ``spacing`` apart over which the direction out of an end is taken."""
+    return max(1, int(round(max(6.0, o.end_look_widths * width) / spacing)))
+
+
 def _running_median(
     vals: Array, good: NDArray[np.intp], n: int, window: float, stride: int
 ) -> Array:
@@ -400,6 +412,9 @@ def _refine(
     # A station far narrower than the trend lies on a thread across a break, not on the
     # strip: dropped, like the stations off the mask.
     offset[width < o.min_width_share * w_trend] = np.nan
+    # So is a station at the edge of a break (its centre on the blur's fringe): its
+    # profiles run along the break's edge and their crossings wander (2.5 px seen).
+    offset[f[lo:hi, 0] < o.min_centre_field] = np.nan
     ok = np.flatnonzero(offset == offset)
     if len(ok) < 4:
         return None
@@ -532,15 +547,19 @@ def _centerline(
     curve, width = coarse
     x0, y0 = origin
     bounds = _bounds(touches_border, origin, image_size)
-    look = max(1, int(round(6.0 / o.station_px)))
+    # The coarse curve's last bins hold only a corner of a slanted or forked end cap and
+    # pull its ends aside; cut them, and prolong the rest along its direction over a few
+    # widths (over 6 px, the end's own hook set the direction: up to 8 px off at a fin).
+    curve = _trim(curve, o.coarse_trim * width / o.bin_px)
+
     for k in range(o.rounds):
         if k > 0:
             # The last stations see the end cap, not the sides, and may hook: cut them and
             # let this round's profiles decide again how far the sides run parallel.
             curve = _trim(curve, o.end_trim * width / o.station_px)
         # prolong the ends so that the stations run past the strip's tips
-        grow = (o.end_trim + 0.5) * width + o.reach_margin_px
-        d = _ends_dir(curve, 2 if k == 0 else look)
+        grow = (o.end_trim + 0.5 + (o.coarse_trim if k == 0 else 0.0)) * width + o.reach_margin_px
+        d = _ends_dir(curve, _look(width, o.bin_px if k == 0 else o.station_px, o))
         curve = np.concatenate(([curve[0] + d[0] * grow], curve, [curve[-1] + d[1] * grow]))
         reach = o.reach * width + o.reach_margin_px
         res = _refine(curve, field, reach, o, bounds, pieces)
@@ -550,7 +569,7 @@ def _centerline(
         width = _median(widths)
     # tips: from a little inside the ends (past any hook) straight on to the strip's end
     curve = _trim(curve, o.end_trim * width / o.station_px)
-    d = _ends_dir(curve, look)
+    d = _ends_dir(curve, _look(width, o.station_px, o))
     m = int(np.ceil((2.0 * width + 6.0) / o.step_px))
     f = _sample(field, curve[[0, -1]], d, _steps(m, o))
     reach = _crossings(f, o.step_px)

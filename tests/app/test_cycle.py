@@ -414,3 +414,26 @@ def test_executed_points_split_into_the_seam_cut_and_the_cuts_beside_it() -> Non
         seam, np.arange(51), {"seam_waypoints": 55, "residual": True}
     )
     assert [p.kind for p in leftover] == ["residual"]
+
+
+class _Looks:
+    """A reporter that keeps which looks got an overlay."""
+
+    def __init__(self) -> None:
+        self.looks: list[int] = []
+
+    def fixed_overlay(self, record, image, result):
+        return None
+
+    def wrist_overlay(self, record, image, detection, lines_px, pass_no):
+        self.looks.append(pass_no)
+        return f"overlays/wrist{pass_no}.png"
+
+
+def test_the_look_that_hits_the_pass_limit_is_in_the_report() -> None:
+    looks = [[Detection(strip_mask(), 0.95)] for _ in range(4)]
+    reporter = _Looks()
+    cycle = CleaningCycle(ScriptedStation(looks), CycleSettings(max_passes=3), reporter=reporter)
+    record = cycle.run_corner(TASK)
+    assert record.status == "flagged" and reporter.looks == [0, 1, 2, 3]
+    assert record.images[-1] == "overlays/wrist3.png"

@@ -100,7 +100,7 @@ def test_break_inside_one_blob_is_bridged() -> None:
     mask[rows[0] : rows[-1], 300:316] = 0  # the last row stays: the thread
     assert len([c for c in components(binarize(mask)) if c.blob.area_px >= 60]) == 1
     err = centerline_errors(_fast(mask), s.centerline_px)
-    assert err["max"] < 1.0, err
+    assert err["max"] < 0.5, err
 
 
 def test_break_between_pieces_is_joined_by_the_profile_method() -> None:
@@ -180,3 +180,19 @@ def test_ends_from_the_border_hull_are_the_pixels_ends(seed: int, pieces: int) -
         crop, origin = fpm._union(comps)
         hull = fpm._crop_hull(comps, origin)
         assert fpm._ends(np.empty((0, 2)), hull) == fpm._ends(fpm._pixels(crop))
+
+
+@pytest.mark.parametrize("name", ["fin_and_fork", "hooked_ends"])
+def test_model_mask_ends_do_not_hook(name: str) -> None:
+    """Two first-look masks of the sim demo whose ends hooked 5-7 px off the seam: a fin at
+    the outer corner that widens unevenly, a forked inner end. The ends now follow the strip's
+    direction over two widths, and the path stays within 2 px of the seam over its length."""
+    import json
+    from pathlib import Path
+
+    data = Path(__file__).parent / "data_seam_ends"
+    mask = cv2.imread(str(data / f"{name}.png"), cv2.IMREAD_GRAYSCALE)
+    truth = np.asarray(json.loads((data / f"{name}.json").read_text())["true_centerline_px"])
+    line = centerline_from_mask(mask).centerline_px
+    err = centerline_errors(line, truth, middle=1.0)
+    assert err["max"] < 2.0 and err["mean"] < 0.3, err

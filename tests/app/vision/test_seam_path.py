@@ -65,19 +65,23 @@ def test_straight_seam_golden() -> None:
     np.testing.assert_allclose(seam.centerline_px[0], [100.3, 200.7], atol=1.0)
     np.testing.assert_allclose(seam.centerline_px[-1], [500.2, 262.1], atol=1.0)
     steps = np.linalg.norm(np.diff(seam.centerline_px, axis=0), axis=1)
-    np.testing.assert_allclose(steps, steps.mean(), atol=2e-3)
+    # equal steps along the polyline; a chord is up to 0.5 % shorter where the line bends
+    # over a pixel step of the staircase edges
+    np.testing.assert_allclose(steps, steps.mean(), atol=6e-3)
     assert steps.mean() == pytest.approx(1.0, abs=0.01)
     assert seam.pieces == 1 and not seam.touches_border and seam.blobs_ignored == []
     # pinned values: a change here is a change of the method, say why when you update them
     # (the normal-profile method, seam_fastpath, became the default: its tips reach
-    # 0.2 px further along the strip, so the samples 1 px apart sit 0.25 px earlier)
+    # 0.2 px further along the strip, so the samples 1 px apart sit 0.25 px earlier;
+    # the tips then came from the ends' direction over two widths, not 6 px: the start
+    # moved 0.24 px towards the true tip)
     assert len(seam.centerline_px) == 406
-    assert seam.length_px == pytest.approx(404.685, abs=2e-3)
+    assert seam.length_px == pytest.approx(404.713, abs=2e-3)
     golden = [
-        [100.5040, 200.3995],
-        [199.1875, 215.8988],
-        [297.9160, 230.9381],
-        [396.6261, 246.1961],
+        [100.5024, 200.6363],
+        [199.2388, 215.8853],
+        [297.9348, 230.9757],
+        [396.6341, 246.2116],
     ]
     np.testing.assert_allclose(seam.centerline_px[[0, 100, 200, 300]], golden, atol=2e-3)
 
