@@ -78,8 +78,23 @@ class CycleSettings:
     # seam wider than one cut clears, a bulge) gets cuts beside the seam cut in the same pass,
     # when there is at least this much of it (m^2). None: not done.
     min_side_flash_m2: float | None = None
+    # After a pass, a detection lying (ON_BAND_SHARE of its pixels) within this distance of
+    # where the tool already cut is the cut's own trace (a foiled profile shows its white
+    # core there), not flash: the cut took all flash within its radius, and the same cut
+    # again would take nothing, so it is not cut. The tool's radius. None: not done.
+    swept_half_width_m: float | None = None
     approach_joint_speed: float = 1.0  # rad/s
     approach_joint_accel: float = 1.4  # rad/s^2
+
+
+# The share of a detection's pixels within the band already cut that makes it the cut's own
+# trace. Measured on the sim demo (seed 7, stage-5 model): the 8 detections after a pass were
+# all on cleaned corners (the cut had taken every flash cell); within the tool's radius
+# (3.5 mm) of the cut lay 94-100 % of their pixels (within 3 mm: 85-97 %). With a 2 mm tool
+# (10 frames), which leaves real slivers, the corners left with flash were the same 6 of 40
+# with and without the rule; 3 corners kept 0.04-0.25 mm^2 more, and the 3 corners flagged
+# at the pass limit on a cleaned surface were not.
+ON_BAND_SHARE = 0.9
 
 
 @dataclass(frozen=True)
@@ -241,6 +256,43 @@ def residual_cuts(
     return cuts
 
 
+def swept_points(toolpath: Any, step_m: float = 0.0005) -> NDArray[np.float64]:
+    """Points (N, 2, base frame) every ``step_m`` along the toolpath's cutting moves (those
+    into a waypoint with the tool on), where the tool has passed."""
+    pos = np.asarray(toolpath.positions, dtype=np.float64)[:, :2]
+    on = np.asarray(toolpath.tool_on, dtype=bool)
+    out = [pos[on]]
+    for i in np.flatnonzero(on[1:]) + 1:
+        a, b = pos[i - 1], pos[i]
+        k = int(np.ceil(np.linalg.norm(b - a) / step_m))
+        if k > 1:
+            t = np.arange(1, k)[:, None] / k
+            out.append(a + t * (b - a))
+    return np.concatenate(out) if out else np.empty((0, 2))
+
+
+def swept_share(
+    mask: Any,
+    camera: Any,
+    base_from_camera: NDArray[np.float64],
+    task: CornerTask,
+    swept_xy: NDArray[np.float64],
+    half_width_m: float,
+) -> float:
+    """The share of a detection's pixels (on the plane of the profile top) that lie within
+    ``half_width_m`` of where the tool has passed."""
+    from scipy.spatial import cKDTree
+
+    pixels = np.argwhere(np.asarray(mask) > 0)[:, ::-1].astype(np.float64)
+    if len(pixels) == 0 or len(swept_xy) == 0:
+        return 0.0
+    if len(pixels) > 2000:
+        pixels = pixels[:: len(pixels) // 2000]
+    on_plane = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
+    dist, _ = cKDTree(swept_xy).query(on_plane[:, :2], distance_upper_bound=half_width_m)
+    return float(np.mean(np.isfinite(dist)))
+
+
 def join_toolpaths(toolpaths: list[Any]) -> Any:
     """One toolpath running several planned cuts in turn (each with its own approach and
     retreat, the tool on only in the cuts); pass indices stay distinct per cut."""
@@ -356,6 +408,7 @@ class CleaningCycle:
         if phase is Phase.CLEAN:
             self._clean(ctx["toolpath"])
             record.passes += 1
+            ctx.setdefault("swept_xy", []).append(swept_points(ctx["toolpath"]))
             points, waypoints = self.station.after_pass(task, ctx["toolpath"])
             executed.extend(self._executed_passes(points, waypoints, ctx))
             self._move_to_view(ctx["view_tcp_pose"])
@@ -455,6 +508,19 @@ class CleaningCycle:
             ]
             detections = detections + leftovers
         record.inspections.append(inspection)
+        half = self.settings.swept_half_width_m
+        if record.passes and half is not None and ctx.get("swept_xy"):
+            swept = np.concatenate(ctx["swept_xy"])
+            kept, on_band = [], []
+            for d in detections:
+                share = swept_share(d.mask, camera, base_from_camera, task, swept, half)
+                (on_band if share >= ON_BAND_SHARE else kept).append(d)
+            if on_band:
+                inspection["on_swept_band"] = [
+                    {"score": float(d.score), "area_px": int(np.count_nonzero(d.mask))}
+                    for d in on_band
+                ]
+            detections = kept
         seam_mask, off_line = self._on_seam_line(
             detections, camera, base_from_camera, task, ctx["corner"], ctx["direction"]
         )
@@ -467,6 +533,9 @@ class CleaningCycle:
             record.message = "no seam seen" if record.passes else "no seam seen on the first look"
             if off_line:
                 record.message += f" ({off_line} detection(s) off the seam line ignored)"
+            if inspection.get("on_swept_band"):
+                n_band = len(inspection["on_swept_band"])
+                record.message += f" ({n_band} detection(s) on the band already cut, not cut again)"
             return Phase.DONE
         if record.passes >= self.settings.max_passes:
             # the look that stopped the run is the one the person who takes over must see

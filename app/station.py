@@ -124,6 +124,7 @@ class Station:
             ),
             min_leftover_score=c.min_leftover_score,
             min_side_flash_m2=c.min_side_flash_m2,
+            swept_half_width_m=c.swept_half_width_m,
             view_height_m=c.view_height_m,
             max_direction_error_rad=float(np.deg2rad(c.max_direction_error_deg)),
             approach_joint_speed=c.approach_joint_speed_rad_s,

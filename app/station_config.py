@@ -73,6 +73,10 @@ class CycleConfig(Config):
     # On the look that finds the seam, flash farther than half a cut's lane from its
     # centerline, at least this much (m^2), gets cuts beside the seam cut; null: off.
     min_side_flash_m2: float | None = Field(None, ge=0)
+    # After a pass, a detection lying (90 % of it) within this distance (m) of where the tool
+    # has already cut is the cut's own trace, not flash, and is not cut again: the tool's
+    # cutting radius; null: off.
+    swept_half_width_m: float | None = Field(None, gt=0, le=0.02)
     # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
     view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
     max_direction_error_deg: float = Field(20.0, gt=0, le=90)

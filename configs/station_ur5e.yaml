@@ -38,6 +38,10 @@ cycle:
   # flash beyond half a cut's lane (2 mm) from the seam's centerline, at least 0.3 mm^2 of
   # it, gets cuts beside the seam cut in the same pass (wide seams and bulges)
   min_side_flash_m2: 3.0e-7
+  # after a pass, a detection (90 % of it) within this distance of where the tool already
+  # cut is the cut's own trace (the white core of a foiled profile), not flash: not cut
+  # again; your tool's cutting radius
+  swept_half_width_m: 0.0035
   view_height_m: 0.25         # wrist camera above the top face: ~0.28 mm/px
 cleaning:
   speed_m_s: 0.02             # start slow on a real cell; the sim runs 0.03

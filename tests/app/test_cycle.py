@@ -437,3 +437,42 @@ def test_the_look_that_hits_the_pass_limit_is_in_the_report() -> None:
     record = cycle.run_corner(TASK)
     assert record.status == "flagged" and reporter.looks == [0, 1, 2, 3]
     assert record.images[-1] == "overlays/wrist3.png"
+
+
+def test_a_detection_on_the_band_already_cut_is_not_cut_again() -> None:
+    """The second look sees the same strip where the tool has just passed (a foiled
+    profile's white core): with swept_half_width_m the corner is done after one pass;
+    without it, it is cut again."""
+    looks = [[Detection(strip_mask(), 0.95)], [Detection(strip_mask(), 0.9)], []]
+    record = run(ScriptedStation(looks), swept_half_width_m=0.002)
+    assert record.status == "clean" and record.passes == 1
+    assert "already cut" in record.message
+    assert record.inspections[1]["on_swept_band"][0]["area_px"] == 3000
+    looks = [[Detection(strip_mask(), 0.95)], [Detection(strip_mask(), 0.9)], []]
+    assert run(ScriptedStation(looks)).passes == 2
+
+
+def test_flash_beside_the_band_already_cut_is_still_cut() -> None:
+    """Leftover 10 px (2.8 mm at this view) beside the first cut lies off its band."""
+    beside = np.zeros((480, 640), np.uint8)
+    beside[247:252, 200:400] = 1
+    looks = [[Detection(strip_mask(), 0.95)], [Detection(beside, 0.9)], []]
+    record = run(ScriptedStation(looks), swept_half_width_m=0.002)
+    assert record.passes == 2 and "on_swept_band" not in record.inspections[1]
+
+
+def test_swept_points_follow_only_the_cutting_moves() -> None:
+    from app.cycle import swept_points
+
+    pos = np.array([[0, 0, 0.1], [0, 0, 0.08], [0.01, 0, 0.08], [0.01, 0, 0.1], [0.05, 0, 0.1]])
+    tp = Toolpath(
+        poses=np.column_stack([pos, np.tile([np.pi, 0, 0], (5, 1))]),
+        speeds=0.03,
+        accelerations=0.5,
+        blend_radii=0.0,
+        tool_on=np.array([False, False, True, False, False]),
+        pass_index=0,
+    )
+    pts = swept_points(tp, step_m=0.001)
+    assert pts.shape[1] == 2 and len(pts) == 10  # the waypoint and 9 between
+    assert pts[:, 0].min() >= 0.0 and pts[:, 0].max() <= 0.01 + 1e-12
