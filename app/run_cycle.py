@@ -107,9 +107,11 @@ _WORKER: _StationRunner | None = None
 
 def _init_worker(config: StationConfig, config_path: Path, out_dir: Path) -> None:
     global _WORKER
+    import cv2
     import torch
 
     torch.set_num_threads(1)  # one core per worker; the workers share the machine
+    cv2.setNumThreads(1)  # likewise (and on a seam mask's small crops its pool costs time)
     _WORKER = _StationRunner(config, config_path, out_dir)
 
 

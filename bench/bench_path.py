@@ -66,6 +66,25 @@ def _score(
     figures: int = 0,
     out_dir: Path | None = None,
 ) -> dict[str, Any]:
+    import cv2
+
+    # as ``seampath path`` runs it: OpenCV single-threaded (its pool costs more than it
+    # shares out on a mask's crops); the renderers before and after keep their threads
+    threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)
+    try:
+        return _score_masks(cases, literal_every, tag, figures, out_dir)
+    finally:
+        cv2.setNumThreads(threads)
+
+
+def _score_masks(
+    cases: list[tuple[np.ndarray, np.ndarray]],
+    literal_every: int,
+    tag: str,
+    figures: int,
+    out_dir: Path | None,
+) -> dict[str, Any]:
     dists: list[np.ndarray] = []
     scored: list[tuple[int, np.ndarray, np.ndarray]] = []  # mask index, path, distances
     per_max: list[float] = []

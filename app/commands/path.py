@@ -45,6 +45,12 @@ def read_mask(path: Path) -> object:
 
 
 def run(args: argparse.Namespace) -> int:
+    import cv2
+
+    # One mask is a few thousand pixels: OpenCV's thread pool costs more than it shares out
+    # (1.9 ms a mask single-threaded, 3.5 ms with its 2 threads, wrist+alt+synthetic masks).
+    # Set before seam_path's import-time warm-up, so that it warms the same set-up.
+    cv2.setNumThreads(1)
     from app.io_utils import to_json, write_json
     from app.vision.seam_path import centerline_from_mask
 

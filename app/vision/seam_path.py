@@ -23,6 +23,10 @@ Method (Module 3 of the window-cleaning method, made exact and fast):
    gap is short and the pieces line up; the joined line is refined against all the pieces'
    outlines at once (each piece's sides count right up to the gap) and each gap is closed by
    a cubic Hermite curve that continues the pieces' directions.
+
+Speed: the work is on a blob's crop of a few thousand pixels, where OpenCV's thread pool costs
+more than it shares out: run it single-threaded (``cv2.setNumThreads(1)``, as ``seampath path``,
+the cycle's workers and bench_path do): 1.9 ms a mask against 3.5 ms with 2 threads.
 """
 
 from __future__ import annotations
