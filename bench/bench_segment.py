@@ -41,7 +41,9 @@ def main(out_dir: Path) -> dict[str, Any]:
     from models.seam.evaluate import evaluate_segmenter
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    torch.set_num_threads(2)
+    # one thread: on this 2-core machine it is the faster setting even when quiet (129-137
+    # against 172-211 ms an image with two; seampath evaluate --threads, 60 test images)
+    torch.set_num_threads(1)
     # rendered once and cached under the git-ignored runs/ (the results folder is tracked)
     data = Path(__file__).resolve().parents[1] / "runs" / "bench_segment_data"
     if not (data / "annotations.json").is_file():
