@@ -51,6 +51,11 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     # the last pass also sees its crop mirrored (1 = off, 2 = across the seam, 3 = and along):
     # 2 measured on the stage-3 test set: AP90 0.694 -> 0.715, +8 ms an image
     "refine_flips": 2,
+    # keep only the refined mask's seam: its largest blob, the blobs along its line, and blobs
+    # this near those (refine.seam_pieces); None: every blob. 50 px, measured with the stage-5
+    # model: test set (seed 303) AP75 0.919 -> 0.939, AP90 0.696 -> 0.733; the same on the
+    # validation, tuning and alt-renderer sets; +4-12 ms an image where a mask has several blobs
+    "max_gap_px": 50.0,
     # "auto": the refiner through ONNX Runtime on the CPU when it is installed (faster), else
     # torch; "torch" or "onnx" to force one
     "runtime": "auto",  # later passes' crops span the whole axis line, not mask + margin
@@ -262,6 +267,7 @@ class SeamSegmenter:
                     candidates=candidates,
                     full_line_passes=bool(inf["full_line_passes"]),
                     last_pass_flips=int(inf.get("refine_flips", 1)),
+                    max_gap_px=None if inf["max_gap_px"] is None else float(inf["max_gap_px"]),
                 )
                 if not mask.any():
                     continue  # the full-resolution look found no seam there

@@ -276,6 +276,44 @@ def run_frame(
     return paste_back(prob, frame, w, h)
 
 
+def seam_pieces(mask: np.ndarray, max_gap_px: float) -> np.ndarray:
+    """The seam's pieces of a refined mask: its largest blob, the blobs along that blob's line
+    (within two of its widths across it: the pieces of a broken or partly cleaned seam, at any
+    gap), and, in turn, every other blob within ``max_gap_px`` of those kept.
+
+    Why: the refiner's crops span the seam's whole line across the image, so an edge beside
+    the seam's end can come back in the same mask 100 px off it (test set seed 303). A rule on
+    the gap alone cut partly cleaned seams into their largest piece (tuning set: 4 of their
+    seams then lost their score)."""
+    from scipy import ndimage
+
+    n, labels, stats, _ = cv2.connectedComponentsWithStats(mask.astype(np.uint8), connectivity=8)
+    if n <= 2:
+        return mask
+    main = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    axis = axis_from_mask(labels == main)
+    kept = np.zeros(n, bool)
+    kept[main] = True
+    if axis is not None:
+        length = max(axis.t_max - axis.t_min, 1.0)
+        width = float(stats[main, cv2.CC_STAT_AREA]) / length
+        ys, xs = np.nonzero(labels)
+        across = np.abs((xs - axis.cx) * -axis.dy + (ys - axis.cy) * axis.dx)
+        lab = labels[ys, xs]
+        med = np.asarray(ndimage.median(across, lab, index=np.arange(n)))
+        kept |= med <= max(2.0 * width, 6.0)
+        kept[0] = False
+    while not kept[1:].all():
+        away = cv2.distanceTransform((~kept[labels]).astype(np.uint8), cv2.DIST_L2, 5)
+        near = np.asarray(ndimage.minimum(away, labels, index=np.arange(n))) <= max_gap_px
+        near[0] = False
+        if not (near & ~kept).any():
+            break
+        kept |= near
+    out: np.ndarray = kept[labels]
+    return out
+
+
 @torch.no_grad()
 def refine_mask(
     net: Callable[[torch.Tensor], torch.Tensor],
@@ -288,6 +326,7 @@ def refine_mask(
     candidates: list[Axis] | None = None,
     full_line_passes: bool = True,
     last_pass_flips: int = 1,
+    max_gap_px: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
 
@@ -299,7 +338,8 @@ def refine_mask(
     previous mask, far more accurate than the detector's, so the seam lies centred and level;
     with ``full_line_passes`` their crops span that axis across the whole image too, so a seam
     the first (tilted) crop cut short is found whole. ``last_pass_flips``: test-time mirroring
-    of the last pass (see ``run_frame``).
+    of the last pass (see ``run_frame``). ``max_gap_px``: only the seam's pieces are kept
+    (``seam_pieces``).
     """
     h, w = image.shape[:2]
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
@@ -324,6 +364,8 @@ def refine_mask(
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0
         mask = new_mask
+    if max_gap_px is not None:
+        mask = seam_pieces(mask, max_gap_px)
     return mask, float(prob_img[mask].mean())
 
 

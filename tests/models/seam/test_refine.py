@@ -162,3 +162,22 @@ def test_mirrored_views_are_unflipped_before_averaging() -> None:
     # along: the first two views agree, the third is mirrored end to end
     assert np.allclose(three[rows, 20:140], 2 / 3, atol=1e-3)
     assert np.allclose(three[rows, 160:280], 1 / 3, atol=1e-3)
+
+
+def test_seam_pieces_keep_the_line_and_drop_a_blob_off_it() -> None:
+    """A strip broken 120 px (a partly cleaned seam), a speck beside a break, and an edge
+    100 px off the seam's end: the strip's pieces and the speck stay, the edge goes."""
+    from models.seam.refine import seam_pieces
+
+    m = np.zeros((480, 640), np.uint8)
+    cv2.line(m, (100, 100), (300, 200), 1, 9)  # the main piece
+    cv2.line(m, (420, 260), (520, 310), 1, 9)  # in line, 120 px on
+    cv2.circle(m, (330, 190), 4, 1, -1)  # a speck beside the line, 25 px from the main piece
+    cv2.line(m, (60, 260), (90, 330), 1, 5)  # an edge 100 px off the seam's end
+    out = seam_pieces(m.astype(bool), 50.0)
+    assert out[200, 300]  # the main piece
+    assert out[285, 470] and out[190, 330] and not out[295, 75]
+    assert out.sum() == m.sum() - int(m[255:335, 55:95].sum())
+    single = np.zeros((480, 640), bool)
+    single[100:110, 100:300] = True
+    assert seam_pieces(single, 50.0) is single
