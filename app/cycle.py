@@ -411,6 +411,11 @@ class CleaningCycle:
             ctx.setdefault("swept_xy", []).append(swept_points(ctx["toolpath"]))
             points, waypoints = self.station.after_pass(task, ctx["toolpath"])
             executed.extend(self._executed_passes(points, waypoints, ctx))
+            # what only a simulator knows, pass by pass: the flash this pass left (a later
+            # look that still sees a seam where none is left is the model's doing)
+            left = self.station.truth(task, executed).get("residual_flash_mm2")
+            if left is not None:
+                record.inspections[-1]["sim_flash_left_mm2"] = left
             self._move_to_view(ctx["view_tcp_pose"])
             return Phase.INSPECT
         raise AssertionError(f"no step for {phase}")

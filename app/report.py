@@ -81,6 +81,10 @@ def _summary_rows(report: dict[str, Any]) -> str:
         colour = {"clean": "#2a2", "flagged": "#c80", "failed": "#c22"}.get(c["status"], "#666")
         rms = c.get("path_rms_error_mm")
         residual = c.get("residual_flash_mm2")
+        left = "" if residual is None else f"{residual:.2f}"
+        by_pass = [i["sim_flash_left_mm2"] for i in c["inspections"] if "sim_flash_left_mm2" in i]
+        if len(by_pass) > 1:  # the sim's flash left after each pass: which passes cut nothing
+            left += " (after each pass: " + ", ".join(f"{v:.2f}" for v in by_pass) + ")"
         rows.append(
             "<tr>"
             f"<td>{html.escape(c['key'])}</td>"
@@ -88,7 +92,7 @@ def _summary_rows(report: dict[str, Any]) -> str:
             f"<td>{'yes' if c['clean'] else 'no'}</td>"
             f"<td>{c['passes']}</td>"
             f"<td>{'' if rms is None else f'{rms:.3f}'}</td>"
-            f"<td>{'' if residual is None else f'{residual:.2f}'}</td>"
+            f"<td>{left}</td>"
             f"<td>{c['timings_s'].get('total', 0.0):.2f}</td>"
             f"<td>{html.escape(c.get('message', ''))}</td>"
             "</tr>"

@@ -476,3 +476,12 @@ def test_swept_points_follow_only_the_cutting_moves() -> None:
     pts = swept_points(tp, step_m=0.001)
     assert pts.shape[1] == 2 and len(pts) == 10  # the waypoint and 9 between
     assert pts[:, 0].min() >= 0.0 and pts[:, 0].max() <= 0.01 + 1e-12
+
+
+def test_a_simulator_reports_the_flash_left_after_each_pass() -> None:
+    station = ScriptedStation([[Detection(strip_mask(), 0.95)], [Detection(strip_mask(), 0.9)], []])
+    left = iter([1.5, 0.0, 0.0])
+    station.truth = lambda task, executed: {"residual_flash_mm2": next(left)}
+    record = run(station)
+    assert [i.get("sim_flash_left_mm2") for i in record.inspections] == [1.5, 0.0, None]
+    assert "sim_flash_left_mm2" not in run(ScriptedStation([[]])).inspections[0]
