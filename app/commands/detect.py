@@ -11,21 +11,15 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import add_inference_threads
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("images", nargs="+", help="image files")
     parser.add_argument("--weights", help="model file (default models/weights/seam.pt)")
     parser.add_argument("--out", required=True, help="output directory")
     parser.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
-    parser.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        help=(
-            "torch and ONNX Runtime threads (1: on this 2-core machine, quiet, one thread ran "
-            "129-137 ms an image and two 172-211 ms; seampath evaluate, 60 test images)"
-        ),
-    )
+    add_inference_threads(parser)
     parser.add_argument("--min-score", type=float, help="override the operating threshold")
 
 

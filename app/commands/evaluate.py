@@ -12,21 +12,15 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands import add_inference_threads
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--data", required=True, help="data set directory (COCO, VIA, LabelMe)")
     parser.add_argument("--weights", help="model file (default models/weights/seam.pt)")
     parser.add_argument("--out", help="metrics JSON file to write (overlays beside it)")
     parser.add_argument("--device", default="cpu", choices=["auto", "cpu", "cuda"])
-    parser.add_argument(
-        "--threads",
-        type=int,
-        default=1,
-        help=(
-            "torch and ONNX Runtime threads (1: on this 2-core machine, quiet, one thread ran "
-            "129-137 ms an image and two 172-211 ms; seampath evaluate, 60 test images)"
-        ),
-    )
+    add_inference_threads(parser)
     parser.add_argument("--worst", type=int, default=8, help="overlays of this many worst images")
     parser.add_argument("--no-refine", action="store_true", help="detector masks only")
 
