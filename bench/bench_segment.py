@@ -16,11 +16,24 @@ BENCH_SEED = 77001  # differs from every training/validation/test seed of train_
 BENCH_N = 60
 
 
-def _resnet50_ms(width: int, height: int, repeats: int = 3) -> float:
+def _resnet50_ms(width: int, height: int, threads: int, repeats: int = 3) -> float:
+    """torchvision's reference Mask R-CNN (R50-FPN, random weights) at the image size, on
+    ``threads`` torch threads (the thread count is restored after)."""
     import torch
     from torchvision.models.detection import maskrcnn_resnet50_fpn
 
-    model = maskrcnn_resnet50_fpn(weights=None, weights_backbone=None, num_classes=2).eval()
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        return _time_resnet50(maskrcnn_resnet50_fpn, width, height, repeats)
+    finally:
+        torch.set_num_threads(before)
+
+
+def _time_resnet50(build: Any, width: int, height: int, repeats: int) -> float:
+    import torch
+
+    model = build(weights=None, weights_backbone=None, num_classes=2).eval()
     # its own transform would rescale to 800 px; keep the wrist camera's size for a fair number
     model.transform.min_size = (min(width, height),)
     model.transform.max_size = max(width, height)
@@ -71,7 +84,9 @@ def main(out_dir: Path) -> dict[str, Any]:
             "refine_1_pass": {"segm": one["segm"], "ms_per_image": one["ms_per_image"]},
             "refine_2_passes": {"segm": full["segm"], "ms_per_image": full["ms_per_image"]},
         },
-        "torchvision_maskrcnn_resnet50_fpn_ms": _resnet50_ms(w, h),
+        # the issue's reference figure was taken on both cores; ours runs on one (faster here)
+        "torchvision_maskrcnn_resnet50_fpn_ms": _resnet50_ms(w, h, threads=2),
+        "torchvision_maskrcnn_resnet50_fpn_ms_1_thread": _resnet50_ms(w, h, threads=1),
         "image_size": [w, h],
         "threads": torch.get_num_threads(),
     }
