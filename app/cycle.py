@@ -268,7 +268,7 @@ def swept_points(toolpath: Any, step_m: float = 0.0005) -> NDArray[np.float64]:
         if k > 1:
             t = np.arange(1, k)[:, None] / k
             out.append(a + t * (b - a))
-    return np.concatenate(out) if out else np.empty((0, 2))
+    return np.concatenate(out)
 
 
 def swept_share(
@@ -276,20 +276,19 @@ def swept_share(
     camera: Any,
     base_from_camera: NDArray[np.float64],
     task: CornerTask,
-    swept_xy: NDArray[np.float64],
+    swept: Any,
     half_width_m: float,
 ) -> float:
     """The share of a detection's pixels (on the plane of the profile top) that lie within
-    ``half_width_m`` of where the tool has passed."""
-    from scipy.spatial import cKDTree
-
+    ``half_width_m`` of where the tool has passed (``swept``: a scipy cKDTree of
+    ``swept_points``)."""
     pixels = np.argwhere(np.asarray(mask) > 0)[:, ::-1].astype(np.float64)
-    if len(pixels) == 0 or len(swept_xy) == 0:
+    if len(pixels) == 0 or swept.n == 0:
         return 0.0
     if len(pixels) > 2000:
         pixels = pixels[:: len(pixels) // 2000]
     on_plane = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
-    dist, _ = cKDTree(swept_xy).query(on_plane[:, :2], distance_upper_bound=half_width_m)
+    dist, _ = swept.query(on_plane[:, :2], distance_upper_bound=half_width_m)
     return float(np.mean(np.isfinite(dist)))
 
 
@@ -515,7 +514,9 @@ class CleaningCycle:
         record.inspections.append(inspection)
         half = self.settings.swept_half_width_m
         if record.passes and half is not None and ctx.get("swept_xy"):
-            swept = np.concatenate(ctx["swept_xy"])
+            from scipy.spatial import cKDTree
+
+            swept = cKDTree(np.concatenate(ctx["swept_xy"]))
             kept, on_band = [], []
             for d in detections:
                 share = swept_share(d.mask, camera, base_from_camera, task, swept, half)
@@ -531,10 +532,7 @@ class CleaningCycle:
         )
         inspection["off_seam_line"] = off_line
         if seam_mask is None:
-            if self.reporter:
-                name = self.reporter.wrist_overlay(record, frame.image, None, None, record.passes)
-                if name:
-                    record.images.append(name)
+            self._wrist_overlay(record, frame.image, None, None)
             record.message = "no seam seen" if record.passes else "no seam seen on the first look"
             if off_line:
                 record.message += f" ({off_line} detection(s) off the seam line ignored)"
@@ -544,12 +542,7 @@ class CleaningCycle:
             return Phase.DONE
         if record.passes >= self.settings.max_passes:
             # the look that stopped the run is the one the person who takes over must see
-            if self.reporter:
-                name = self.reporter.wrist_overlay(
-                    record, frame.image, seam_mask, None, record.passes
-                )
-                if name:
-                    record.images.append(name)
+            self._wrist_overlay(record, frame.image, seam_mask, None)
             record.message = f"seam still seen after {record.passes} passes (pass limit)"
             return Phase.FLAGGED
         best = seam_mask
@@ -593,10 +586,7 @@ class CleaningCycle:
                 cuts += side
                 inspection["side_cuts"] = len(side)
         ctx["residual"] = residual
-        if self.reporter:
-            name = self.reporter.wrist_overlay(record, frame.image, best, lines_px, record.passes)
-            if name:
-                record.images.append(name)
+        self._wrist_overlay(record, frame.image, best, lines_px)
         # Leftovers after a pass are cut along the located seam whatever their own shape.
         problem = "" if ctx["residual"] else self._implausible(points, task, ctx["direction"])
         inspection["path_points"] = len(points)
@@ -608,6 +598,15 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["cuts_base"] = cuts
         return Phase.PLAN
+
+    def _wrist_overlay(
+        self, record: CornerRecord, image: Any, seam: Any, lines_px: list[Any] | None
+    ) -> None:
+        """This look's wrist image with the seam and the cut lines, into the run report."""
+        if self.reporter:
+            name = self.reporter.wrist_overlay(record, image, seam, lines_px, record.passes)
+            if name:
+                record.images.append(name)
 
     def _side_cuts(
         self,

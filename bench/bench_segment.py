@@ -22,28 +22,22 @@ def _resnet50_ms(width: int, height: int, threads: int, repeats: int = 3) -> flo
     import torch
     from torchvision.models.detection import maskrcnn_resnet50_fpn
 
-    before = torch.get_num_threads()
-    torch.set_num_threads(threads)
-    try:
-        return _time_resnet50(maskrcnn_resnet50_fpn, width, height, repeats)
-    finally:
-        torch.set_num_threads(before)
-
-
-def _time_resnet50(build: Any, width: int, height: int, repeats: int) -> float:
-    import torch
-
-    model = build(weights=None, weights_backbone=None, num_classes=2).eval()
+    model = maskrcnn_resnet50_fpn(weights=None, weights_backbone=None, num_classes=2).eval()
     # its own transform would rescale to 800 px; keep the wrist camera's size for a fair number
     model.transform.min_size = (min(width, height),)
     model.transform.max_size = max(width, height)
     x = [torch.rand(3, height, width)]
-    with torch.no_grad():
-        model(x)
-        t0 = time.perf_counter()
-        for _ in range(repeats):
+    before = torch.get_num_threads()
+    torch.set_num_threads(threads)
+    try:
+        with torch.no_grad():
             model(x)
-    return 1000 * (time.perf_counter() - t0) / repeats
+            t0 = time.perf_counter()
+            for _ in range(repeats):
+                model(x)
+        return 1000 * (time.perf_counter() - t0) / repeats
+    finally:
+        torch.set_num_threads(before)
 
 
 def main(out_dir: Path) -> dict[str, Any]:
