@@ -14,6 +14,8 @@ $(STAMP): requirements.txt pyproject.toml
 	@test -x $(BIN)/python || $(PY) -m venv $(VENV)
 	$(BIN)/pip install --quiet -r requirements.txt
 	$(BIN)/pip install --quiet --no-deps -e .
+	@echo "compiling the seam path's loops (numba, cached; once per machine)"
+	$(BIN)/python -c "import app.vision.seam_path"
 	@touch $(STAMP)
 
 demo: $(STAMP)

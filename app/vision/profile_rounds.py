@@ -1,0 +1,600 @@
+"""seam_fastpath's coarse curve, refinement rounds and tips, compiled with numba.
+
+Each round is the same few dozen steps over a few hundred stations (see seam_fastpath's
+docstring, steps 2-4). As numpy whole-array calls they cost ~0.6 ms a round on a wrist mask,
+most of it the fixed cost of ~100 calls on short arrays; as compiled loops ~0.17 ms, most of
+it the bilinear samples of the profiles. The loops also stop where they may: a profile is
+sampled outwards only up to its first 0.5 crossing, not over its whole reach.
+
+The arithmetic is that of the numpy version it replaced, in double precision. Two steps
+are cheaper and not bit-equal: a profile is walked two samples at a time (the sample
+between decides at the drop), and the wide smoothing that bumps are judged against is
+evaluated every sigma / 8 stations and interpolated. On 280 masks (bench sets and demo
+masks) the centerlines moved by at most 0.004 px, and 0.18 px on one mask whose blurred
+edge dips below 0.5 and back within a step.
+
+``NUMBA_DISABLE_JIT=1`` runs the same functions as plain Python (slow; for a debugger).
+Compiled code is cached beside this file (or in numba's user cache where that is read-only),
+so a process pays the compilation once per machine, and loads it at import after that.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+CArray = NDArray[np.complex128]
+
+
+class RoundParams(NamedTuple):
+    """seam_fastpath.FastOptions' fields that the rounds use (pixels unless named)."""
+
+    bin_px: float
+    station_px: float
+    step_px: float
+    rounds: int
+    tangent_sigma_px: float
+    offset_sigma_px: float
+    end_trim: float
+    end_look_widths: float
+    coarse_trim: float
+    min_centre_field: float
+    reach: float
+    reach_margin_px: float
+    trend_px: float
+    trend_stride: int
+    bump_tol_px: float
+    bump_margin_px: float
+    min_width_share: float
+    min_good_share: float
+    break_margin_widths: float
+
+
+_jit = njit(cache=True, nogil=True)
+
+
+@_jit
+def _kernel(sigma: float) -> Array:
+    """app.vision.smoothing.gaussian_kernel of ``sigma`` rounded to 3 decimals."""
+    sigma = round(sigma, 3)
+    radius = max(1, int(4.0 * sigma + 0.5))
+    k = np.empty(2 * radius + 1)
+    total = 0.0
+    for i in range(2 * radius + 1):
+        x = (i - radius) / sigma
+        k[i] = math.exp(-0.5 * x * x)
+        total += k[i]
+    return k / total
+
+
+@_jit
+def _smooth(z: Array | CArray, sigma: float) -> Array | CArray:
+    """Gaussian smoothing of a 1-D real or complex signal, ends repeated."""
+    k = _kernel(sigma)
+    r = len(k) // 2
+    n = len(z)
+    out = np.empty_like(z)
+    for i in range(n):
+        acc = z[0] * 0.0
+        if r <= i < n - r:  # the kernel lies inside: no clamping
+            for j in range(len(k)):
+                acc += k[j] * z[i + j - r]
+        else:
+            for j in range(len(k)):
+                acc += k[j] * z[min(max(i + j - r, 0), n - 1)]
+        out[i] = acc
+    return out
+
+
+@_jit
+def _smooth_curve(z: CArray, sigma: float) -> CArray:
+    """``_smooth`` of a smooth curve over a wide ``sigma`` (samples; hundreds of taps),
+    evaluated every sigma / 8 samples and interpolated linearly between."""
+    n = len(z)
+    every = max(1, int(sigma / 8.0))
+    if every == 1 or n < 3 * every:
+        return _smooth(z, sigma)
+    k = _kernel(sigma)
+    r = len(k) // 2
+    at = np.arange(0, n + every - 1, every)
+    at[-1] = n - 1
+    vals = np.empty(len(at), np.complex128)
+    for c in range(len(at)):
+        i = at[c]
+        acc = 0j
+        for j in range(len(k)):
+            acc += k[j] * z[min(max(i + j - r, 0), n - 1)]
+        vals[c] = acc
+    return _interp_at(n, at, vals)
+
+
+@_jit
+def _unit_tangent(z: CArray, sigma: float) -> CArray:
+    """Unit tangents: the central difference of the curve smoothed over ``sigma`` samples,
+    the raw curve's ends repeated (seam_fastpath's derivative kernel)."""
+    k = _kernel(sigma)
+    r = len(k) // 2
+    n = len(z)
+    out = np.empty(n, np.complex128)
+    for i in range(n):
+        acc = 0j
+        for j in range(len(k)):
+            acc += k[j] * (
+                z[min(max(i + j - r + 1, 0), n - 1)] - z[min(max(i + j - r - 1, 0), n - 1)]
+            )
+        out[i] = acc / max(abs(acc), 1e-12)
+    return out
+
+
+@_jit
+def _resample(z: CArray, spacing: float) -> CArray:
+    """Uniform arc-length resampling of a polyline, ends kept (np.interp over arc length)."""
+    m = len(z)
+    s = np.empty(m)
+    s[0] = 0.0
+    for i in range(1, m):
+        s[i] = s[i - 1] + abs(z[i] - z[i - 1])
+    n = max(2, int(s[-1] / spacing + 0.5) + 1)
+    step = s[-1] / (n - 1)
+    out = np.empty(n, np.complex128)
+    j = 0
+    for k in range(n):
+        t = k * step
+        while j < m - 2 and s[j + 1] <= t:
+            j += 1
+        ds = s[j + 1] - s[j]
+        if t >= s[-1]:
+            out[k] = z[-1]
+        elif ds > 0:
+            out[k] = z[j] + (z[j + 1] - z[j]) * ((t - s[j]) / ds)
+        else:
+            out[k] = z[j]
+    return out
+
+
+@_jit
+def _interp_at(n: int, at: NDArray[np.intp], values: Array | CArray) -> Array | CArray:
+    """np.interp(arange(n), at, values) for increasing integer ``at``."""
+    out = np.empty(n, values.dtype)
+    j = 0
+    last = len(at) - 1
+    for i in range(n):
+        if i <= at[0]:
+            out[i] = values[0]
+        elif i >= at[last]:
+            out[i] = values[last]
+        else:
+            while at[j + 1] < i:
+                j += 1
+            out[i] = values[j] + (values[j + 1] - values[j]) * ((i - at[j]) / (at[j + 1] - at[j]))
+    return out
+
+
+@_jit
+def _median(a: Array) -> float:
+    b = np.sort(a)
+    n = len(b)
+    return float(b[n // 2]) if n % 2 else 0.5 * (b[n // 2 - 1] + b[n // 2])
+
+
+@_jit
+def _bilinear(field: NDArray[np.float32], x: float, y: float) -> float:
+    """The field at (x, y), bilinear; 0 outside (pixel by pixel, as BORDER_CONSTANT)."""
+    h, w = field.shape
+    fx0 = math.floor(x)
+    fy0 = math.floor(y)
+    fx = x - fx0
+    fy = y - fy0
+    ix, iy = int(fx0), int(fy0)
+    if ix >= 0 and ix + 1 < w and iy >= 0 and iy + 1 < h:  # the usual case: all 4 inside
+        top = field[iy, ix] + fx * (field[iy, ix + 1] - field[iy, ix])
+        bottom = field[iy + 1, ix] + fx * (field[iy + 1, ix + 1] - field[iy + 1, ix])
+        return top + fy * (bottom - top)
+    v = 0.0
+    if 0 <= iy < h:
+        if 0 <= ix < w:
+            v += (1 - fx) * (1 - fy) * field[iy, ix]
+        if 0 <= ix + 1 < w:
+            v += fx * (1 - fy) * field[iy, ix + 1]
+    if 0 <= iy + 1 < h:
+        if 0 <= ix < w:
+            v += (1 - fx) * fy * field[iy + 1, ix]
+        if 0 <= ix + 1 < w:
+            v += fx * fy * field[iy + 1, ix + 1]
+    return v
+
+
+@_jit
+def _crossing(field: NDArray[np.float32], z: complex, d: complex, steps: int, step: float) -> float:
+    """Distance from ``z`` along unit ``d`` to the first 0.5 crossing of the field, sampled
+    every ``step`` over ``steps`` steps and interpolated linearly; NaN where there is none
+    (or ``z`` itself is off the mask). The walk looks at every other sample and, where it
+    has dropped below 0.5, at the one between: half the samples, the same crossing (unless
+    the field dips below 0.5 and back within two steps, which the blur rules out on a
+    filled blob)."""
+    prev = _bilinear(field, z.real, z.imag)
+    if prev < 0.5:
+        return np.nan
+    j = 2
+    while j <= steps + 1:
+        jj = min(j, steps)
+        p = z + d * (jj * step)
+        f = _bilinear(field, p.real, p.imag)
+        if f < 0.5:
+            if jj == j:  # the sample between decides which step the crossing lies in
+                p = z + d * ((j - 1) * step)
+                mid = _bilinear(field, p.real, p.imag)
+                if mid >= 0.5:
+                    return (j - 1 + (mid - 0.5) / max(mid - f, 1e-6)) * step
+                return (j - 2 + (prev - 0.5) / max(prev - mid, 1e-6)) * step
+            return (jj - 1 + (prev - 0.5) / max(prev - f, 1e-6)) * step
+        if jj < j:
+            break
+        prev = f
+        j += 2
+    return np.nan
+
+
+@_jit
+def _running_median(
+    vals: Array, good: NDArray[np.intp], n: int, window: float, stride: int
+) -> Array:
+    """Running medians of the rows of ``vals`` (k, n) over ``window`` of the stations
+    ``good``, taken every ``stride`` of them and interpolated to all ``n`` stations."""
+    ng = len(good)
+    win = min(max(3, int(window) | 1), ng - 1 + ng % 2)
+    count = (ng - win + stride - 1) // stride + 1  # len(arange(0, ng - win + stride, stride))
+    starts = np.arange(count) * stride
+    starts[-1] = ng - win
+    at = np.empty(count, np.intp)
+    for c in range(count):
+        at[c] = good[starts[c] + win // 2]
+    rows = vals.shape[0]
+    out = np.empty((rows, n))
+    med = np.empty(count)
+    window_vals = np.empty(win)
+    for r in range(rows):
+        for c in range(count):
+            for i in range(win):  # insertion sort: a window is a few dozen values
+                v = vals[r, good[starts[c] + i]]
+                j = i - 1
+                while j >= 0 and window_vals[j] > v:
+                    window_vals[j + 1] = window_vals[j]
+                    j -= 1
+                window_vals[j + 1] = v
+            med[c] = window_vals[win // 2]
+        out[r] = _interp_at(n, at, med)
+    return out
+
+
+@_jit
+def _hermite_gaps(
+    z: CArray, ok: NDArray[np.intp], width_st: float, min_run: float, margin_widths: float
+) -> CArray:
+    """seam_fastpath._hermite_gaps (``min_run`` < 0: the default, two widths)."""
+    run = max(4.0, 2.0 * width_st) if min_run < 0 else min_run
+    out = z.copy()
+    n = len(z)
+    margin = int(math.ceil(margin_widths * width_st))
+    look = max(3, margin)
+    for g in range(len(ok) - 1):
+        if ok[g + 1] - ok[g] <= run:
+            continue
+        a, b = ok[g] - margin, ok[g + 1] + margin
+        if a - look < 0 or b + look > n - 1:
+            continue
+        p0, p1 = z[a], z[b]
+        chord = abs(p1 - p0)
+        t0, t1 = z[a] - z[a - look], z[b + look] - z[b]
+        t0 *= chord / max(abs(t0), 1e-12)
+        t1 *= chord / max(abs(t1), 1e-12)
+        for i in range(b - a + 1):
+            u = i / (b - a)
+            u2, u3 = u * u, u * u * u
+            out[a + i] = (
+                (2 * u3 - 3 * u2 + 1) * p0
+                + (u3 - 2 * u2 + u) * t0
+                + (3 * u2 - 2 * u3) * p1
+                + (u3 - u2) * t1
+            )
+    return out
+
+
+@_jit
+def _outside(p: complex, bounds: Array) -> bool:
+    """Whether ``p`` lies outside xmin, ymin, xmax, ymax (False for NaN)."""
+    return p.real < bounds[0] or p.real > bounds[2] or p.imag < bounds[1] or p.imag > bounds[3]
+
+
+@_jit
+def _refine(
+    curve: CArray,
+    field: NDArray[np.float32],
+    reach: float,
+    o: RoundParams,
+    bounds: Array,
+    pieces: bool,
+) -> tuple[bool, CArray, Array]:
+    """One round (seam_fastpath's docstring, step 3): (False, ...) when too few stations
+    have both edges. ``bounds``: xmin, ymin, xmax, ymax of crossings that are the strip's
+    edges (empty: the strip does not touch the image border)."""
+    h = o.station_px
+    z = _resample(curve, h)
+    n = len(z)
+    normal = 1j * _unit_tangent(z, o.tangent_sigma_px / h)
+    m = int(math.ceil(reach / o.step_px))
+    d1 = np.empty(n)
+    d2 = np.empty(n)
+    centre = np.empty(n)
+    n_on = 0
+    lo, hi = -1, -1
+    for i in range(n):
+        centre[i] = _bilinear(field, z[i].real, z[i].imag)
+        if centre[i] >= 0.5:
+            n_on += 1
+            if lo < 0:
+                lo = i
+            hi = i + 1
+            d1[i] = _crossing(field, z[i], normal[i], m, o.step_px)
+            d2[i] = _crossing(field, z[i], -normal[i], m, o.step_px)
+        else:
+            d1[i] = np.nan
+            d2[i] = np.nan
+        if len(bounds):  # an edge on the image border is the cut, not the strip's edge
+            if _outside(z[i] + normal[i] * d1[i], bounds):
+                d1[i] = np.nan
+            if _outside(z[i] - normal[i] * d2[i], bounds):
+                d2[i] = np.nan
+    empty_c = np.empty(0, np.complex128)
+    empty = np.empty(0)
+    if n_on < 4:
+        return False, empty_c, empty
+    z, normal, a1, a2, centre = z[lo:hi], normal[lo:hi], d1[lo:hi], d2[lo:hi], centre[lo:hi]
+    n = hi - lo
+    width = a1 + a2
+    good = np.flatnonzero(width == width)
+    if len(good) < max(4, o.min_good_share * n_on):
+        return False, empty_c, empty
+    w_good = width[good]
+    w_med = _median(w_good)
+    # bumps are judged against the edges' offsets from the curve smoothed over a few
+    # widths, which cannot follow them (seam_fastpath._refine)
+    ref = _smooth_curve(z, max(20.0, 3.0 * w_med) / h)
+    vals = np.empty((3, n))
+    delta = np.empty(n)
+    for i in range(n):
+        delta[i] = ((z[i] - ref[i]) * normal[i].conjugate()).real
+        vals[0, i] = a1[i] + a2[i]
+        vals[1, i] = a1[i] + delta[i]
+        vals[2, i] = a2[i] - delta[i]
+    trend = _running_median(vals, good, n, o.trend_px / h, o.trend_stride)
+    offset = np.empty(n)
+    for i in range(n):
+        b1 = vals[1, i] - trend[1, i]
+        b2 = vals[2, i] - trend[2, i]
+        if width[i] - trend[0, i] > o.bump_tol_px:  # one edge may stand out little more
+            b1, b2 = (
+                min(b1, max(b2, 0.0) + o.bump_margin_px),
+                min(b2, max(b1, 0.0) + o.bump_margin_px),
+            )
+        off = 0.5 * ((trend[1, i] + b1) - (trend[2, i] + b2)) - delta[i]
+        f1, f2 = a1[i] == a1[i], a2[i] == a2[i]
+        if f1 and not f2:  # one edge only: half the width trend in from it
+            off = a1[i] - 0.5 * trend[0, i]
+        elif f2 and not f1:
+            off = 0.5 * trend[0, i] - a2[i]
+        if width[i] < o.min_width_share * trend[0, i]:  # a thread across a break
+            off = np.nan
+        if centre[i] < o.min_centre_field:  # on a break's fringe
+            off = np.nan
+        offset[i] = off
+    ok = np.flatnonzero(offset == offset)
+    if len(ok) < 4:
+        return False, empty_c, empty
+    if len(ok) < n:
+        offset = _interp_at(n, ok, offset[ok])
+    offset = _smooth(offset, o.offset_sigma_px / h)
+    new = z + normal * offset
+    if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
+        new = _interp_at(n, ok, new[ok])
+        if pieces:
+            new = _hermite_gaps(new, ok, w_med / h, 1.0, o.break_margin_widths)
+        else:
+            new = _hermite_gaps(new, ok, w_med / h, -1.0, 0.5)
+    return True, new, w_good
+
+
+@_jit
+def _trim(z: CArray, count: float) -> CArray:
+    """``count`` samples off both ends of a polyline that has at least four times as many."""
+    k = int(count)
+    return z[k : len(z) - k] if len(z) > 4 * k else z
+
+
+@_jit
+def _look(width: float, spacing: float, o: RoundParams) -> int:
+    """Samples ``spacing`` apart over which the direction out of an end is taken."""
+    return max(1, int(round(max(6.0, o.end_look_widths * width) / spacing)))
+
+
+@_jit
+def _ends_dir(z: CArray, look: int) -> tuple[complex, complex]:
+    """Unit directions out of both ends of a polyline, over ``look`` samples."""
+    k = min(look, len(z) - 1)
+    a = z[0] - z[k]
+    b = z[-1] - z[-1 - k]
+    return a / max(abs(a), 1e-12), b / max(abs(b), 1e-12)
+
+
+@_jit
+def _prolong(z: CArray, d0: complex, d1: complex, grow: float) -> CArray:
+    out = np.empty(len(z) + 2, np.complex128)
+    out[0] = z[0] + d0 * grow
+    out[1:-1] = z
+    out[-1] = z[-1] + d1 * grow
+    return out
+
+
+@_jit
+def refine_centerline(
+    field: NDArray[np.float32],
+    curve: CArray,
+    width: float,
+    bounds: Array,
+    spacing_px: float,
+    o: RoundParams,
+    pieces: bool,
+) -> tuple[bool, CArray, float]:
+    """Refinement rounds and tips from the coarse curve (crop coordinates, complex), the
+    centerline resampled ``spacing_px`` apart, and the median width: seam_fastpath's
+    docstring, steps 3 and 4. (False, ...) where too few stations have both edges."""
+    # the coarse curve's last bins hold only a corner of a slanted or forked end cap
+    curve = _trim(curve, o.coarse_trim * width / o.bin_px)
+    for k in range(o.rounds):
+        if k > 0:  # the last stations see the end cap, not the sides, and may hook
+            curve = _trim(curve, o.end_trim * width / o.station_px)
+        grow = (o.end_trim + 0.5 + (o.coarse_trim if k == 0 else 0.0)) * width
+        d0, d1 = _ends_dir(curve, _look(width, o.bin_px if k == 0 else o.station_px, o))
+        curve = _prolong(curve, d0, d1, grow + o.reach_margin_px)
+        reach = o.reach * width + o.reach_margin_px
+        ok, curve, widths = _refine(curve, field, reach, o, bounds, pieces)
+        if not ok:
+            return False, curve, 0.0
+        width = _median(widths)
+    # tips: from a little inside the ends (past any hook) straight on to the strip's end
+    curve = _trim(curve, o.end_trim * width / o.station_px)
+    d0, d1 = _ends_dir(curve, _look(width, o.station_px, o))
+    m = int(math.ceil((2.0 * width + 6.0) / o.step_px))
+    r0 = _crossing(field, curve[0], d0, m, o.step_px)
+    r1 = _crossing(field, curve[-1], d1, m, o.step_px)
+    # no crossing within reach: the tip stays where it is
+    r0 = 0.0 if r0 != r0 else r0
+    r1 = 0.0 if r1 != r1 else r1
+    line = _resample(_prolong(curve, d0 * r0, d1 * r1, 1.0), spacing_px)
+    return True, line, width
+
+
+@_jit
+def coarse_curve(
+    pix: NDArray[np.int32],
+    a: complex,
+    far: complex,
+    dist: float,
+    bin_px: float,
+    fold_gap_px: float,
+    fold_share: float,
+    pieces: bool,
+) -> tuple[bool, CArray, float]:
+    """seam_fastpath's coarse centerline (its docstring, step 2) from the blob's pixel
+    centres ``pix`` (N, 2) and the farthest pair ``a``, ``far`` ``dist`` apart: per bin of
+    ``bin_px`` along the axis, the median across it, from a counting sort by bin and a
+    sort within each bin. Returns (False, ...) when a bin is empty (and not ``pieces``:
+    bins in the gaps between pieces are interpolated) or holds two runs across the axis (the
+    strip folds back over it), else the curve and the bins' median extent across the axis
+    (+1 px)."""
+    n = pix.shape[0]
+    u = (far - a) / dist
+    uc = u.conjugate()
+    n_bins = int(dist // bin_px) + 1
+    b = np.empty(n, np.intp)
+    across = np.empty(n)
+    low = np.inf
+    for i in range(n):
+        w = (complex(pix[i, 0], pix[i, 1]) - a) * uc
+        k = int(w.real * (1.0 / bin_px))  # >= 0: a is an end of the farthest pair
+        b[i] = min(max(k, 0), n_bins - 1)
+        across[i] = w.imag
+        low = min(low, w.imag)
+    counts = np.zeros(n_bins, np.intp)
+    for i in range(n):
+        counts[b[i]] += 1
+    starts = np.empty(n_bins, np.intp)
+    total = 0
+    for k in range(n_bins):
+        starts[k] = total
+        total += counts[k]
+    # across the axis in 1/8 px (integers, as a sort key), grouped by bin; per bin a
+    # histogram of them gives the median, the extent and any gap across the bin without a
+    # sort (a bin's values span a strip's width, a few hundred eighths)
+    q = np.empty(n, np.int64)
+    q_lo = np.full(n_bins, np.iinfo(np.int64).max)
+    q_hi = np.full(n_bins, -1)
+    fill = starts.copy()
+    for i in range(n):
+        k = b[i]
+        v = int((across[i] - low) * 8.0)
+        q[fill[k]] = v
+        fill[k] += 1
+        q_lo[k] = min(q_lo[k], v)
+        q_hi[k] = max(q_hi[k], v)
+    have = np.flatnonzero(counts > 0)
+    if not pieces and len(have) < n_bins:  # a connected blob covers every bin
+        return False, np.empty(0, np.complex128), 0.0
+    med = np.empty(len(have))
+    extent = np.empty(len(have))
+    largest_smaller = np.zeros(len(have), np.intp)
+    gap = 8.0 * fold_gap_px
+    hist = np.zeros(int((q_hi - np.minimum(q_lo, q_hi)).max()) + 1, np.intp)
+    for h in range(len(have)):
+        k = have[h]
+        s, c, base = starts[k], counts[k], q_lo[k]
+        span = q_hi[k] - base + 1
+        for i in range(s, s + c):
+            hist[q[i] - base] += 1
+        # walk the values in order: the ranks (c - 1) // 2 and c // 2, and the gaps
+        r1, r2 = (c - 1) // 2, c // 2
+        v1 = v2 = base
+        seen = 0
+        prev = -1
+        for v in range(span):
+            m = hist[v]
+            if m == 0:
+                continue
+            if prev >= 0 and v - prev > gap:  # two runs across this bin
+                largest_smaller[h] = max(largest_smaller[h], min(seen, c - seen))
+            if seen <= r1 < seen + m:
+                v1 = v + base
+            if seen <= r2 < seen + m:
+                v2 = v + base
+            seen += m
+            prev = v
+            hist[v] = 0
+        med[h] = (0.5 * (v1 + v2) + 0.5) / 8.0 + low
+        extent[h] = (q_hi[k] - base) / 8.0 + 1.0
+    # two runs: the strip comes back over the axis, unless the smaller run is only a speck
+    # joined to the strip at a corner pixel
+    limit = fold_share * _median(counts[have].astype(np.float64))
+    for h in range(len(have)):
+        if largest_smaller[h] > limit:
+            return False, np.empty(0, np.complex128), 0.0
+    along = (np.arange(n_bins) + 0.5) * bin_px
+    along[-1] = 0.5 * ((n_bins - 1) * bin_px + dist)  # the last bin is shorter
+    curve = np.empty(n_bins, np.complex128)
+    # gaps between pieces: straight across
+    across_all = _interp_at_real(along, along[have], med) if len(have) < n_bins else med
+    for k in range(n_bins):
+        curve[k] = a + complex(along[k], across_all[k]) * u
+    return True, curve, _median(extent)
+
+
+@_jit
+def _interp_at_real(x: Array, xp: Array, fp: Array) -> Array:
+    """np.interp for increasing ``x`` and ``xp``."""
+    out = np.empty(len(x))
+    j = 0
+    last = len(xp) - 1
+    for i in range(len(x)):
+        if x[i] <= xp[0]:
+            out[i] = fp[0]
+        elif x[i] >= xp[last]:
+            out[i] = fp[last]
+        else:
+            while xp[j + 1] < x[i]:
+                j += 1
+            out[i] = fp[j] + (fp[j + 1] - fp[j]) * ((x[i] - xp[j]) / (xp[j + 1] - xp[j]))
+    return out
