@@ -184,29 +184,19 @@ def _median(a: Array) -> float:
 
 @_jit
 def _bilinear(field: NDArray[np.float32], x: float, y: float) -> float:
-    """The field at (x, y), bilinear; 0 outside (pixel by pixel, as BORDER_CONSTANT)."""
+    """The field at (x, y), bilinear. Outside the crop's pixels it is 0: the caller's field
+    is 0 on the crop's outer ring (seam_fastpath._field), so a sample that needs a pixel
+    beyond the crop mixes only zeros. (One short branch: small enough to be inlined into
+    the profile walks, which a pixel-by-pixel border case was not, at 2.5x the cost.)"""
     h, w = field.shape
-    fx0 = math.floor(x)
-    fy0 = math.floor(y)
-    fx = x - fx0
-    fy = y - fy0
-    ix, iy = int(fx0), int(fy0)
-    if ix >= 0 and ix + 1 < w and iy >= 0 and iy + 1 < h:  # the usual case: all 4 inside
-        top = field[iy, ix] + fx * (field[iy, ix + 1] - field[iy, ix])
-        bottom = field[iy + 1, ix] + fx * (field[iy + 1, ix + 1] - field[iy + 1, ix])
-        return top + fy * (bottom - top)
-    v = 0.0
-    if 0 <= iy < h:
-        if 0 <= ix < w:
-            v += (1 - fx) * (1 - fy) * field[iy, ix]
-        if 0 <= ix + 1 < w:
-            v += fx * (1 - fy) * field[iy, ix + 1]
-    if 0 <= iy + 1 < h:
-        if 0 <= ix < w:
-            v += (1 - fx) * fy * field[iy + 1, ix]
-        if 0 <= ix + 1 < w:
-            v += fx * fy * field[iy + 1, ix + 1]
-    return v
+    if x >= 0.0 and y >= 0.0:
+        ix, iy = int(x), int(y)
+        if ix + 1 < w and iy + 1 < h:
+            fx, fy = x - ix, y - iy
+            top = field[iy, ix] + fx * (field[iy, ix + 1] - field[iy, ix])
+            bottom = field[iy + 1, ix] + fx * (field[iy + 1, ix + 1] - field[iy + 1, ix])
+            return top + fy * (bottom - top)
+    return 0.0
 
 
 @_jit

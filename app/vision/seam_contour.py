@@ -17,6 +17,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from app.errors import InputError
+from app.vision.mask_scan import levels_and_box
 
 Array = NDArray[np.float64]
 
@@ -57,6 +58,18 @@ def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint
     A mask of one level (all background, or all seam) or of more than two levels (a grey or
     colour image, a probability map) is not a binary seam mask: InputError.
     """
+    image, _ = seam_image(mask, source)
+    out: NDArray[np.uint8] = (image != 0).view(np.uint8)
+    return out
+
+
+Box = tuple[int, int, int, int]  # x, y, w, h
+
+
+def seam_image(mask: NDArray[np.generic], source: str = "mask") -> tuple[NDArray[np.uint8], Box]:
+    """``binarize``'s check, without its copy: the mask as uint8 whose non-zero pixels are
+    the seam (a uint8 mask itself, 0/255 as a PNG holds it, or 0/1), and the bounding box
+    of those pixels, which ``components`` traces."""
     m = np.asarray(mask)
     if m.ndim == 3:
         if m.shape[2] == 1 or bool(np.all(m == m[..., :1])):
@@ -67,15 +80,21 @@ def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint
         raise InputError(f"{source}: expected a 2-D mask image, got shape {m.shape}")
     if m.dtype == np.bool_:
         m = m.view(np.uint8)
-    if m.dtype in _CV_INT_TYPES:
-        # Fast path (one OpenCV pass each, ~10x cheaper than the numpy checks on 640x480):
-        # background 0 and all seam pixels at the top level <=> min 0 and sum = top * count.
+    if m.dtype == np.uint8 and m.shape[1] % 8 == 0:
+        # fast path, one compiled pass (mask_scan): background 0 and all seam pixels at the
+        # top level <=> low 0 and sum = top * count
+        m = np.ascontiguousarray(m)
+        low, high, n_seam, total, *box = levels_and_box(m)
+        if low == 0 and 0 < n_seam < m.size and total == high * n_seam:
+            return m, (box[0], box[1], box[2], box[3])
+    elif m.dtype in _CV_INT_TYPES:
+        # one OpenCV pass each, ~10x cheaper than the numpy checks on 640x480
         m = np.ascontiguousarray(m)
         low, high, _, _ = cv2.minMaxLoc(m)
         n_seam = cv2.countNonZero(m)
         if low == 0 and 0 < n_seam < m.size and cv2.sumElems(m)[0] == high * n_seam:
             out_fast: NDArray[np.uint8] = (m != 0).view(np.uint8)
-            return out_fast
+            return out_fast, cv2.boundingRect(out_fast)
     top = m.max()
     seam = m != 0
     n_seam = int(np.count_nonzero(seam))
@@ -92,7 +111,7 @@ def binarize(mask: NDArray[np.generic], source: str = "mask") -> NDArray[np.uint
             f"the level {level}"
         )
     out: NDArray[np.uint8] = seam.astype(np.uint8)
-    return out
+    return out, cv2.boundingRect(out)
 
 
 @dataclass(frozen=True)
@@ -110,16 +129,18 @@ class Component:
     border: NDArray[np.int32] | None = None
 
 
-def components(binary: NDArray[np.uint8], pad: int = 4) -> list[Component]:
+def components(binary: NDArray[np.uint8], pad: int = 4, box: Box | None = None) -> list[Component]:
     """The mask's blobs (8-connected), each filled (holes closed) in its own crop.
 
-    Outer borders and holes come from one ``cv2.findContours`` (RETR_CCOMP); drawing an outer
-    border filled gives the blob with its holes closed, which is what the outline needs.
+    ``binary``: non-zero = seam; ``box``: its seam pixels' bounding box where the caller has
+    it (``seam_image``). Outer borders and holes come from one ``cv2.findContours``
+    (RETR_CCOMP); drawing an outer border filled gives the blob with its holes closed, which
+    is what the outline needs.
     """
     h_img, w_img = binary.shape
-    # Trace only the bounding box of the seam pixels (one cheap pass finds it; a seam mask
-    # is mostly background): the contours come back in image coordinates via ``offset``.
-    bx, by, bw, bh = cv2.boundingRect(binary)
+    # Trace only the bounding box of the seam pixels (a seam mask is mostly background):
+    # the contours come back in image coordinates via ``offset``.
+    bx, by, bw, bh = cv2.boundingRect(binary) if box is None else box
     if bw == 0 or bh == 0:
         return []
     contours, hierarchy = cv2.findContours(

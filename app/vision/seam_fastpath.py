@@ -92,7 +92,9 @@ def _field(
 ) -> NDArray[np.float32]:
     """The blob's crop as float32, blurred; outside the image it is 0. As for the outline:
     the image edge is replicated for the blur, so a cut strip runs on straight to the edge,
-    and the 0.5 crossing lies on the edge itself."""
+    and the 0.5 crossing lies on the edge itself. The crop's outer ring is 0 (its margin is
+    background, the blur reaches 3 px into it at the default sigma; set here for any sigma):
+    profile_rounds' samples take the field as 0 beyond the crop."""
     x0, y0 = origin
     w_img, h_img = size
     sx0, sy0 = max(x0, 0), max(y0, 0)
@@ -106,10 +108,11 @@ def _field(
     else:
         sub = sub.astype(np.float32)
     if sub.shape == crop.shape:
-        out: NDArray[np.float32] = sub
-        return out
-    field = np.zeros(crop.shape, np.float32)
-    field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
+        field: NDArray[np.float32] = sub
+    else:
+        field = np.zeros(crop.shape, np.float32)
+        field[sy0 - y0 : sy1 - y0, sx0 - x0 : sx1 - x0] = sub
+    field[0], field[-1], field[:, 0], field[:, -1] = 0.0, 0.0, 0.0, 0.0
     return field
 
 

@@ -42,7 +42,7 @@ from scipy.spatial import cKDTree
 from shapely.geometry import LineString
 
 from app.errors import InputError, NothingFoundError
-from app.vision.seam_contour import Component, Outline, binarize, components, outline
+from app.vision.seam_contour import Component, Outline, components, outline, seam_image
 from app.vision.seam_ends import farthest_pair
 from app.vision.seam_fastpath import JoinRules, fast_seam_centerline
 from app.vision.smoothing import gaussian_kernel
@@ -750,9 +750,9 @@ def centerline_from_mask(
     """
     start = time.perf_counter()
     opts = options or PathOptions()
-    binary = binarize(np.asarray(mask), source)
+    binary, box = seam_image(np.asarray(mask), source)
     size = (binary.shape[1], binary.shape[0])
-    found = components(binary)
+    found = components(binary, box=box)
     ignored: list[dict[str, Any]] = []
     seams: list[Component] = []  # elongated: can be the seam
     stubs: list[Component] = []  # sizable but short: can only be a piece of a broken seam
