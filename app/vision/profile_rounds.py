@@ -48,6 +48,7 @@ class RoundParams(NamedTuple):
     reach_margin_px: float
     trend_px: float
     trend_stride: int
+    thread_trend_px: float
     bump_tol_px: float
     bump_margin_px: float
     min_width_share: float
@@ -264,16 +265,30 @@ def _running_median(
 
 @_jit
 def _hermite_gaps(
-    z: CArray, ok: NDArray[np.intp], width_st: float, min_run: float, margin_widths: float
+    z: CArray,
+    ok: NDArray[np.intp],
+    width_st: float,
+    min_run: float,
+    margin_widths: float,
+    thread: NDArray[np.bool_],
 ) -> CArray:
-    """seam_fastpath._hermite_gaps (``min_run`` < 0: the default, two widths)."""
+    """Runs of dropped stations longer than ``min_run`` (< 0: two widths, a break between
+    pieces), and runs over a thread (``thread``: the mask goes on across a break in a
+    sliver), are replaced, with ``margin_widths`` of stations either side (where the
+    pieces' ends hook), by a cubic Hermite curve that continues the pieces' own directions;
+    a straight bridge would cut the chord of a bowed seam. Shorter runs (a curl) stay
+    straight. Between joined pieces every break is bridged so (``min_run`` 1 station, half
+    a width back): a straight bridge over a short break kept the stations next to it, whose
+    profiles cross the piece's slanted end cap and do not see a blob of melt at the end as
+    one-sided (it pulled the centre up to 4.4 px off; margins of 0.25 and 0.75 widths
+    scored worse on the cached wrist masks). ``width_st``: the strip's width in stations."""
     run = max(4.0, 2.0 * width_st) if min_run < 0 else min_run
     out = z.copy()
     n = len(z)
     margin = int(math.ceil(margin_widths * width_st))
     look = max(3, margin)
     for g in range(len(ok) - 1):
-        if ok[g + 1] - ok[g] <= run:
+        if ok[g + 1] - ok[g] <= run and not thread[ok[g] + 1 : ok[g + 1]].any():
             continue
         a, b = ok[g] - margin, ok[g + 1] + margin
         if a - look < 0 or b + look > n - 1:
@@ -363,7 +378,11 @@ def _refine(
         vals[1, i] = a1[i] + delta[i]
         vals[2, i] = a2[i] - delta[i]
     trend = _running_median(vals, good, n, o.trend_px / h, o.trend_stride)
+    # a thread across a break is judged against the width over a longer stretch, which a
+    # thread as long as the trend's window cannot pull down
+    thread_ref = _running_median(vals[:1], good, n, o.thread_trend_px / h, o.trend_stride)[0]
     offset = np.empty(n)
+    thread = np.zeros(n, np.bool_)
     for i in range(n):
         b1 = vals[1, i] - trend[1, i]
         b2 = vals[2, i] - trend[2, i]
@@ -378,8 +397,9 @@ def _refine(
             off = a1[i] - 0.5 * trend[0, i]
         elif f2 and not f1:
             off = 0.5 * trend[0, i] - a2[i]
-        if width[i] < o.min_width_share * trend[0, i]:  # a thread across a break
+        if width[i] < o.min_width_share * max(trend[0, i], thread_ref[i]):  # a thread
             off = np.nan
+            thread[i] = True
         if centre[i] < o.min_centre_field:  # on a break's fringe
             off = np.nan
         offset[i] = off
@@ -393,9 +413,9 @@ def _refine(
     if len(ok) < n:  # bridge the dropped stations straight (their own positions may dip)
         new = _interp_at(n, ok, new[ok])
         if pieces:
-            new = _hermite_gaps(new, ok, w_med / h, 1.0, o.break_margin_widths)
+            new = _hermite_gaps(new, ok, w_med / h, 1.0, o.break_margin_widths, thread)
         else:
-            new = _hermite_gaps(new, ok, w_med / h, -1.0, 0.5)
+            new = _hermite_gaps(new, ok, w_med / h, -1.0, o.break_margin_widths, thread)
     return True, new, w_good
 
 

@@ -77,6 +77,7 @@ class FastOptions:
     reach_margin_px: float = 3.0
     trend_px: float = 40.0  # running-median window of the width and of the midpoint
     trend_stride: int = 6  # the running median is taken every this many stations
+    thread_trend_px: float = 120.0  # window of the width a thread is judged against
     bump_tol_px: float = 0.7  # width excess over its trend that counts as a bump
     bump_margin_px: float = 0.5  # in a bump, one edge may stand out this much more
     min_width_share: float = 0.5  # narrower than this share of the trend: a thread, dropped

@@ -103,6 +103,31 @@ def test_break_inside_one_blob_is_bridged() -> None:
     assert err["max"] < 0.5, err
 
 
+@pytest.mark.parametrize("angle", [0.0, 0.4, 1.1])
+@pytest.mark.parametrize("gap", [24, 40])
+def test_break_joined_by_a_sliver_is_bridged_not_followed(angle: float, gap: int) -> None:
+    """A model mask's break: the strip (14 px) goes on across it only in a 4 px sliver along
+    one edge, as long as the width trend's window or longer. The sliver's stations are
+    threads, and the break is bridged like one between pieces (Hermite from half a width
+    back): following the sliver put the path 5 px off on a demo mask (frame015_corner2)."""
+    a = np.array([90.0, 120.0])
+    d = np.array([np.cos(angle), np.sin(angle)])
+    nrm = np.array([-d[1], d[0]])
+    length = 300.0 if angle > 1.0 else 440.0
+    s = straight_seam((a[0], a[1]), (a[0] + length * d[0], a[1] + length * d[1]), 14.0)
+    mask = s.mask.copy()
+    c = a + 0.5 * length * d
+    h = gap / 2
+    cut = np.array(
+        [c - h * d + 3 * nrm, c + h * d + 3 * nrm, c + h * d - 9 * nrm, c - h * d - 9 * nrm]
+    )
+    cv2.fillPoly(mask, [np.round(cut).astype(np.int32)], 0)  # leaves 4 px along +nrm
+    seam = centerline_from_mask(mask, options=PathOptions(fast=True))
+    assert seam.pieces == 1
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["max"] < 1.0, err
+
+
 def test_break_between_pieces_is_joined_by_the_profile_method() -> None:
     """Separate pieces in line: their union is profiled as one strip, the break bridged."""
     s = random_seam(
