@@ -367,8 +367,10 @@ def _refine(
         return False, empty_c, empty
     w_good = width[good]
     w_med = _median(w_good)
-    # bumps are judged against the edges' offsets from the curve smoothed over a few
-    # widths, which cannot follow them (seam_fastpath._refine)
+    # Bumps are judged in a frame that cannot follow them: the edges' offsets from the
+    # stations smoothed over a few widths (the stations themselves may have been pulled
+    # towards a bump: the coarse median leans into a blob). The width and both edges'
+    # offsets get running medians over ``trend_px``: bumps are short, they do not move them.
     ref = _smooth_curve(z, max(20.0, 3.0 * w_med) / h)
     vals = np.empty((3, n))
     delta = np.empty(n)
@@ -386,7 +388,11 @@ def _refine(
     for i in range(n):
         b1 = vals[1, i] - trend[1, i]
         b2 = vals[2, i] - trend[2, i]
-        if width[i] - trend[0, i] > o.bump_tol_px:  # one edge may stand out little more
+        # Where the strip is wider than its trend, each edge may stand out beyond its own
+        # trend by at most what the other does plus ``bump_margin_px``: a blob stuck on one
+        # side is cut back to that side's trend, while both sides widening alike (the fin
+        # at a corner) keep their midpoint.
+        if width[i] - trend[0, i] > o.bump_tol_px:
             b1, b2 = (
                 min(b1, max(b2, 0.0) + o.bump_margin_px),
                 min(b2, max(b1, 0.0) + o.bump_margin_px),
