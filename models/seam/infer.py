@@ -33,6 +33,7 @@ from models.seam.refine import (
     box_axes,
     elongation,
     frame_for_axis,
+    mask_pixels,
     refine_mask,
     run_frame,
 )
@@ -82,7 +83,7 @@ def resolve_device(device: str | torch.device) -> torch.device:
 
 
 def mask_box(mask: np.ndarray) -> tuple[float, float, float, float]:
-    ys, xs = np.nonzero(mask)
+    ys, xs = mask_pixels(mask)
     if len(xs) == 0:
         return (0.0, 0.0, 0.0, 0.0)
     return (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
@@ -108,7 +109,7 @@ def refined_score(mask: np.ndarray, mean_prob: float, full_length_px: float) -> 
     a full seam's length it found. On validation this ranks true seams above false ones far
     better than the detector's class score (AP50 0.29 vs 0.16 for an early checkpoint), because
     the refiner sees the strip at full resolution and a stray detection leaves only a stub."""
-    ys, xs = np.nonzero(mask)
+    ys, xs = mask_pixels(mask)
     length = math.hypot(float(np.ptp(xs)), float(np.ptp(ys))) if len(xs) else 0.0
     return float(mean_prob * min(1.0, length / full_length_px))
 

@@ -148,9 +148,26 @@ def axis_from_points(points: np.ndarray) -> Axis | None:
     return _principal_axis(pts, np.full(len(pts), 1.0 / len(pts)))
 
 
+def mask_pixels(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``np.nonzero(mask)`` of a 2-D mask (rows, columns; row by row), by cv2.findNonZero:
+    ~0.7 ms less a 640x480 mask, and inference takes five of them an image."""
+    if mask.dtype == np.bool_:
+        m = mask.view(np.uint8)
+    elif mask.dtype == np.uint8:
+        m = mask
+    else:
+        m = (mask != 0).view(np.uint8)
+    pts = cv2.findNonZero(np.ascontiguousarray(m))
+    if pts is None:
+        empty = np.empty(0, np.intp)
+        return empty, empty
+    xy = pts.reshape(-1, 2).astype(np.intp)
+    return xy[:, 1], xy[:, 0]
+
+
 def axis_from_mask(mask: np.ndarray, weights: np.ndarray | None = None) -> Axis | None:
     """Principal axis of a mask's pixels (optionally weighted); None for fewer than 3 pixels."""
-    ys, xs = np.nonzero(mask)
+    ys, xs = mask_pixels(mask)
     if len(xs) < 3:
         return None
     pts = np.stack([xs, ys], 1).astype(np.float64)
@@ -232,7 +249,7 @@ def paste_back(prob: np.ndarray, frame: CropFrame, image_w: int, image_h: int) -
 @torch.no_grad()
 def elongation(mask: np.ndarray) -> float:
     """Ratio of the principal variances of a mask's pixels (a 10 x 300 px strip: ~900)."""
-    ys, xs = np.nonzero(mask)
+    ys, xs = mask_pixels(mask)
     if len(xs) < 3:
         return 0.0
     ev = np.linalg.eigvalsh(np.cov(np.stack([xs, ys]).astype(np.float64)))
@@ -297,7 +314,7 @@ def seam_pieces(mask: np.ndarray, max_gap_px: float) -> np.ndarray:
     if axis is not None:
         length = max(axis.t_max - axis.t_min, 1.0)
         width = float(stats[main, cv2.CC_STAT_AREA]) / length
-        ys, xs = np.nonzero(labels)
+        ys, xs = mask_pixels(labels != 0)
         across = np.abs((xs - axis.cx) * -axis.dy + (ys - axis.cy) * axis.dx)
         lab = labels[ys, xs]
         med = np.asarray(ndimage.median(across, lab, index=np.arange(n)))
