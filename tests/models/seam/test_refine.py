@@ -18,6 +18,7 @@ from models.seam.refine import (
     axis_from_mask,
     axis_from_points,
     frame_for_axis,
+    mask_pixels,
     paste_back,
     sample_crop,
     training_crop,
@@ -181,3 +182,11 @@ def test_seam_pieces_keep_the_line_and_drop_a_blob_off_it() -> None:
     single = np.zeros((480, 640), bool)
     single[100:110, 100:300] = True
     assert seam_pieces(single, 50.0) is single
+
+
+@pytest.mark.parametrize("dtype", [np.bool_, np.uint8, np.int32, np.float32])
+def test_mask_pixels_are_nonzero_in_order(dtype: type) -> None:
+    m = (np.random.default_rng(1).random((48, 64)) < 0.1).astype(dtype)
+    for view in (m, m[:, 3:50], np.zeros_like(m)):
+        got, want = mask_pixels(view), np.nonzero(view)
+        assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))
