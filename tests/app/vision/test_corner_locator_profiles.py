@@ -104,7 +104,9 @@ def test_a_groove_flank_is_no_outer_edge() -> None:
 def test_a_real_edge_beyond_which_the_table_lies_is_kept() -> None:
     segments = [(-36.0, (180.0, 190.0, 185.0)), (0.0, TOP)]
     offset, matched = _choose(segments, TOP, band_px=0.0)
-    assert matched and abs(offset) < 0.5
+    # the edge lies between the samples at -0.5 and 0 (-0.25): their derivatives tie, and
+    # which wins depends on the last bit of the blur, so either sample is right
+    assert matched and abs(offset + 0.25) <= 0.25 + 1e-9
 
 
 def test_a_wall_bottom_still_yields_the_top_edge_a_band_inside() -> None:
