@@ -39,8 +39,12 @@ intersections → back-projection), each made robust:
    the two steps (not the ramp of one blurred step, nor a groove's dip). Both members must
    show the same top-face colour up to a lighting gain (gloss and grain direction make one
    member's top face tens of per cent darker; a shadowed table beside it differs in hue
-   too). The best five hypotheses are tried in turn; one whose first edge fails is dropped
-   before its second is fitted.
+   too). A step far weaker than the strongest one (a table fading into the top face's
+   brightness beside a sharp groove) is kept only if it passes these tests with flat colour
+   just inside it, and is not weak against the strongest top-face step. The best five
+   hypotheses are tried in turn; one whose first edge fails is dropped before its second is
+   fitted; one that refines to a corner far from its own coarse vertex gives way to a later
+   one that refines to the same corner from near it.
 7. **Intersection and back-projection**: the two lines' intersection (undistorted pixels) is
    distorted back to ``corner_px`` and back-projected onto z = Z; the seam direction is the
    bisector of the two edge directions on the plane, pointing into the frame.
@@ -89,6 +93,7 @@ MAX_SCORED = 12  # ... of which this many get the expensive terms
 MAX_REFINE = 5  # hypotheses tried at full resolution before giving up
 ANGLE_TOL_DEG = 6.0  # |angle between outer edges - 90°| allowed in the top view
 MIN_CONFIDENCE = 0.35
+COARSE_FINE_M = 0.012  # the refined corner this close to its coarse vertex: full agreement
 RIVAL_MARGIN = 0.5  # a runner-up this far below the best does not lower the confidence
 MAX_RIVALS = 2  # close runners-up refined to see whether they are corners at all
 STEP_SEARCH_PX = 24.0  # the top-face step is searched this far either side of the coarse edge
@@ -809,8 +814,16 @@ def _choose_step(
     peak = (d >= np.roll(d, 1)) & (d >= np.roll(d, -1))
     peak[[0, -1]] = False
     peak &= np.abs(pos) < search_px
-    floor = max(0.28 * float(d.max()), 1.0)  # ramps (soft shadows, vignetting) make weak maxima
-    cand = np.flatnonzero(peak & (d > floor))
+    # Ramps (soft shadows, vignetting) make weak maxima: a step well below the strongest one
+    # is none, unless it is a top-face edge in its own right. A groove's sharp dark line or a
+    # shadow's edge can be ten times stronger than a real outer edge whose table fades into
+    # the top face's brightness, and must not hide it (the groove would then be the only
+    # step left, and the corner lost). So a weak step counts if it passes the top-face tests
+    # below with flat colour just inside it (no stronger step there: a ramp's maxima at the
+    # foot of a strong step have that step's transition inside, which can pass for top-face
+    # colour), and it is not weak against the strongest top-face step.
+    floor = max(0.28 * float(d.max()), 1.0)
+    cand = np.flatnonzero(peak & (d > 1.0))
     if cand.size == 0:
         return 0.0, profile[0], False, -np.inf
     # one blurred edge can show two maxima; keep the strongest within 3 px
@@ -852,13 +865,22 @@ def _choose_step(
                 width = p - float(pos[out[-1]]) if out.size else np.inf
                 groove = abs(width - band_px) > max(1.5, 0.35 * band_px)
             ok = not groove
+        if ok and d[j] <= floor:
+            within = d[(pos > p) & (pos <= p + 5.0)]
+            ok = within.size == 0 or float(within.max()) <= d[j]
         if ok:
-            matched.append((p, outside))
+            matched.append((p, outside, float(d[j])))
+    if matched:
+        strongest = max(m[2] for m in matched)
+        matched = [m for m in matched if m[2] > 0.28 * strongest]
     if not matched:
-        j = cand[np.argmin(np.abs(pos[cand]))]
+        strong = cand[d[cand] > floor]
+        if strong.size == 0:
+            return 0.0, profile[0], False, -np.inf
+        j = strong[np.argmin(np.abs(pos[strong]))]
         p = float(pos[j])
         return p, colour(p - 5.0, p - 2.0), False, -np.inf
-    p, outside = matched[0]  # outermost
+    p, outside, _ = matched[0]  # outermost
     if band_px > 4.0:
         # a visible wall: its top edge lies band_px inside its bottom, often as a weak step
         # (wall and top face of one foil differ only by shading)
@@ -1090,7 +1112,13 @@ def locate_corner(
     bgr_f = bgr.astype(np.float32)
     # Refine the best hypotheses in turn: one whose edges do not both show a top-face step
     # at full resolution is dropped (it was a groove, a table line or a shadow).
-    refined = None
+    # A hypothesis whose refined corner lies far from its coarse vertex (a line on the top
+    # face whose full-resolution step search reached the real edge beyond it) found that
+    # corner by chance: the next hypotheses are refined too, and one that refines to the
+    # same corner from a coarse vertex near it is taken instead (else the first one stands,
+    # with its low coarse/fine agreement). Rivals are still counted against the first.
+    first: tuple[_Hypothesis, _Refined] | None = None
+    found: tuple[_Hypothesis, _Refined] | None = None
     tried: list[_Hypothesis] = []
     for h in hyps:
         if len(tried) >= MAX_REFINE or h.score < 0.8:
@@ -1098,14 +1126,20 @@ def locate_corner(
         if any(np.linalg.norm(h.vertex - o.vertex) * px < 0.004 for o in tried):
             continue
         tried.append(h)
-        refined = _refine_hypothesis(bgr, bgr_f, camera, view, h, plane_z)
-        if refined is not None and refined.fits[0].matched and refined.fits[1].matched:
+        r = _refine_hypothesis(bgr, bgr_f, camera, view, h, plane_z)
+        if r is None or not (r.fits[0].matched and r.fits[1].matched):
+            continue
+        if first is None:
+            first = found = (h, r)
+        elif np.linalg.norm(r.corner_base - first[1].corner_base) > 0.004:
+            continue  # another corner: no second view of the first one
+        if np.linalg.norm(r.corner_base[:2] - view.view_to_base(h.vertex)) <= COARSE_FINE_M:
+            found = (h, r)
             break
-        refined = None
-    if refined is None:
+    if first is None or found is None:
         raise NothingFoundError("no corner whose two edges are both found at full resolution")
-    best = tried[-1]
-    margin = _runner_up_margin(bgr, bgr_f, camera, view, hyps, best, refined, plane_z)
+    best, refined = found
+    margin = _runner_up_margin(bgr, bgr_f, camera, view, hyps, first[0], first[1], plane_z)
     fits, corner_px, corner_base, dirs = (
         refined.fits,
         refined.corner_px,
@@ -1127,7 +1161,7 @@ def locate_corner(
         "edge fit": float(np.clip(min(fa, fb) / 0.6, 0, 1)),
         "top-face colour": 1.0 if fits[0].matched and fits[1].matched else 0.6,
         "right angle": float(np.clip(1.0 - (ortho_err - 1.5) / 3.0, 0, 1)),
-        "coarse/fine agreement": float(np.clip(1.0 - (shift - 0.012) / 0.01, 0, 1)),
+        "coarse/fine agreement": float(np.clip(1.0 - (shift - COARSE_FINE_M) / 0.01, 0, 1)),
         "runner-up margin": float(np.clip(margin / 0.5, 0, 1) ** 0.5),
     }
     conf = float(np.prod(list(factors.values())))

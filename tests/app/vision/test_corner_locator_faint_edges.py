@@ -1,0 +1,96 @@
+"""Faint outer edges at full resolution, and a coarse corner found from the wrong line.
+
+Seen in the simulated station with seeds 11 and 23 (``configs/station_sim.yaml`` with another
+``sim.seed``): corners flagged "no corner whose two edges are both found at full resolution"
+and "corner not certain enough (... coarse/fine agreement ...)".
+
+* A member whose table darkens softly towards it (a soft shadow, shading) has a weak outer
+  edge: its colour derivative is a tenth of a sharp groove's a few mm inside the top face.
+  The step choice dropped every step weaker than 28 % of the strongest one, so only the
+  groove's flanks were left (no top-face edge: the corner was lost). Weak now counts
+  against the strongest *top-face* step only.
+* The 28 % floor also kept the ramp's own maxima out (a soft shadow running into a strong
+  step): a weak step now counts only with flat colour just inside it (no stronger step
+  there), else its inside lies on the strong step's transition and can pass for top face.
+* The best coarse hypothesis can lie on a line of the top face ~20 mm inside the corner; its
+  step search still reaches the real edges, so it refines to the right corner, far from its
+  own coarse vertex (low coarse/fine agreement: flagged). A next hypothesis that refines to
+  the same corner from a coarse vertex near it is taken instead.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from app.vision.corner_locator import _choose_step
+
+# Median cross-profiles recorded from _refine_edge (offsets in px, positive into the top
+# face) on the real member edges of the two corners, and where that edge's step lies.
+PROFILES = json.loads(
+    (Path(__file__).parent / "data_corner_profiles" / "faint_edges.json").read_text()
+)
+EXPECTED = {
+    "faint_edge_strong_groove": 1.54,  # was: the groove at 17.5 px, unmatched
+    # was: the groove at 20.5 px, unmatched; not the ramp's own maximum at -0.5 px either
+    # (its inside reaches the edge, so it has top-face colour inside too)
+    "faint_edge_shadow_ramp_groove": 3.03,
+    # the old floor's case, kept: the ramp's maximum at -1.9 px, the band's step inside it
+    "ramp_foot_of_dark_band": 9.6,
+}
+
+
+@pytest.mark.parametrize("name", sorted(EXPECTED))
+def test_step_choice_on_faint_edges(name: str) -> None:
+    case = PROFILES[name]
+    lo, hi, step = case["offsets"]
+    offsets = np.arange(lo, hi + 1e-9, step)
+    offset, _, matched, _ = _choose_step(
+        np.asarray(case["profile"]),
+        offsets,
+        np.asarray(case["ref"]),
+        case["band_px"],
+        case["groove_px"],
+    )
+    assert matched, case["shows"]
+    assert offset == pytest.approx(EXPECTED[name], abs=0.5), case["shows"]
+
+
+def _render_corner(seed: int, frame: int, corner: int) -> tuple[Any, Any, np.ndarray]:
+    from app.sim_world import SimWorld
+    from datasets.synthetic.cameras import fixed_camera
+    from datasets.synthetic.render import render
+
+    world = SimWorld(seed=seed, tool_radius_m=0.0035, cluttered=False)
+    world.present(frame, corner)
+    scene = world.current_scene()
+    camera = fixed_camera()
+    assert camera.base_from_camera is not None
+    rng = np.random.default_rng([seed, frame, corner, 0])  # as Station.present reseeds it
+    image = render(scene, camera, camera.base_from_camera, rng=rng).image
+    return scene, camera, image
+
+
+@pytest.mark.parametrize(
+    ("seed", "frame", "corner"),
+    [
+        (23, 9, 2),  # grey on a light table, cast shadow, grooves: the faint-edge case
+        (11, 8, 3),  # a soft shadow ramp into a low-contrast edge, grooves
+        (23, 9, 1),  # coarse vertex on a top-face line 20 mm in: the coarse/fine case
+    ],
+)
+def test_sim_corner_is_located(seed: int, frame: int, corner: int) -> None:
+    from app.vision.corner_locator import locate_corner
+
+    scene, camera, image = _render_corner(seed, frame, corner)
+    result = locate_corner(image, camera, scene.profile_height)
+    truth = scene.corner_truth(corner)
+    error = np.linalg.norm(result.corner_base_m[:2] - np.asarray(truth.outer_vertex_base)[:2])
+    assert error < 1e-3
+    assert result.confidence > 0.5
+    cos = float(result.seam_direction_base @ np.asarray(truth.seam_direction_base)[:2])
+    assert cos > np.cos(np.deg2rad(1.0))
