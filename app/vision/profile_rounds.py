@@ -54,6 +54,11 @@ class RoundParams(NamedTuple):
     min_width_share: float
     min_good_share: float
     break_margin_widths: float
+    fan_max_px: float
+    fan_tol_px: float
+    fan_min_excess: float
+    fan_side_excess: float
+    fan_flat_share: float
 
 
 _jit = njit(cache=True, nogil=True)
@@ -317,6 +322,131 @@ def _outside(p: complex, bounds: Array) -> bool:
 
 
 @_jit
+def _end_fan(width: Array, trend: Array, side: int, h: float, o: RoundParams) -> int:
+    """The station half a trend window inside the start of a fan at an end (``side`` 0: the
+    last station's end, 1: the first's), -1 where the strip does not end in one: the
+    stations from the end inwards wider than the width trend ``fan_max_px`` in (by
+    ``fan_tol_px``, or a tenth of it), by more than ``fan_min_excess`` of it at their
+    widest, over less than ``fan_max_px``. ``width``: NaN where an edge is missing
+    (skipped)."""
+    n = len(width)
+    far = int(o.fan_max_px / h)
+    half = max(1, int(0.5 * o.trend_px / h))
+    if n < 2 * (far + half):  # a short strip: no stretch before a fan to judge it by
+        return -1
+    step = -1 if side == 0 else 1
+    end = n - 1 if side == 0 else 0
+    base = trend[0, end + step * far]
+    tol = max(o.fan_tol_px, 0.1 * base)
+    peak = 0.0
+    for k in range(far):
+        i = end + step * k
+        if width[i] != width[i]:
+            continue
+        if width[i] <= base + tol:
+            if peak < o.fan_min_excess * base or k < 2:
+                return -1
+            return i + step * half
+        peak = max(peak, width[i] - base)
+    return -1
+
+
+@_jit
+def _mean_centre(
+    z: CArray, normal: CArray, vals: Array, delta: Array, at: int, step: int
+) -> complex:
+    """The mean of the midpoints between the edges over the three stations from ``at``
+    ``step`` wise (NaN where none has both edges)."""
+    acc = 0j
+    count = 0
+    for k in range(3):
+        i = at + step * k
+        if 0 <= i < len(z) and vals[0, i] == vals[0, i]:
+            a1 = vals[1, i] - delta[i]
+            a2 = vals[2, i] + delta[i]
+            acc += z[i] + normal[i] * (0.5 * (a1 - a2))
+            count += 1
+    return acc / count if count else complex(np.nan, np.nan)
+
+
+@_jit
+def _hold_end_fans(
+    z: CArray,
+    normal: CArray,
+    ref: CArray,
+    vals: Array,
+    delta: Array,
+    trend: Array,
+    h: float,
+    o: RoundParams,
+) -> None:
+    """Where the strip widens into a fan at an end (the melt squeezed out at the frame's
+    outer corner: over its last 20-80 px the width grows to two or three times the
+    strip's) on one side only, each edge over the fan is judged against where it ran
+    before the fan, in place: the trends of the width and of the edges are held at their
+    values half a trend window inside the fan's start (``_end_fan``), and the edges are
+    measured from a straight line there, along the centres of the stretch before. Left
+    alone, the running medians follow a fan as long as their window, and the frame (the
+    stations smoothed over a few widths) follows the stations into it: the straight edge
+    seemed to widen as much as the other, and the centre ran into the fan's side.
+    Against the held trends the bump rule cuts the widening edge back to what the
+    straight one does.
+
+    One side only: at their widest over the fan, one edge stands out from its held trend
+    by more than ``fan_side_excess`` of the width trend, the other by less than
+    ``fan_flat_share`` of that. A fan that both sides make (one earlier, or less) keeps
+    its midpoint: on the simulated station's masks the true centre runs there, also
+    where one edge keeps straight and the seam's wave takes the centre towards the other
+    (held from 1.5 widths on one side, one of 158 first-look masks went 9 px off; from
+    one width, four went 5-9 px off)."""
+    n = vals.shape[1]
+    for side in range(2):
+        src = _end_fan(vals[0], trend, side, h, o)
+        if src < 0:
+            continue
+        step = -1 if side == 0 else 1
+        end = n - 1 if side == 0 else 0
+        # the frame's line: through the frame at the fan's start, along the centres of the
+        # stretch before (the frame itself bends there already: it is the stations
+        # smoothed over a few widths, and they lean into the fan)
+        span = 2 * max(1, int(0.5 * o.trend_px / h))
+        inner = src + step * span
+        near = _mean_centre(z, normal, vals, delta, src, step)
+        back = _mean_centre(z, normal, vals, delta, inner, -step)
+        t = (near - back) if step < 0 else (back - near)
+        if t != t or abs(t) < 1e-9:
+            continue
+        t = t / abs(t)
+        q = ref[src]
+        top1 = 0.0
+        top2 = 0.0
+        count = abs(end - src)
+        d = np.empty(count)
+        for k in range(count):
+            i = src - step * (k + 1)
+            # the station's offset from the line, along its own normal
+            sin_n = (normal[i] * t.conjugate()).imag
+            d[k] = ((z[i] - q) * t.conjugate()).imag / max(sin_n, 0.5)
+            e1 = vals[1, i] + d[k] - delta[i] - trend[1, src]
+            e2 = vals[2, i] - d[k] + delta[i] - trend[2, src]
+            if e1 == e1 and e2 == e2:
+                top1 = max(top1, e1)
+                top2 = max(top2, e2)
+        big, small = max(top1, top2), min(top1, top2)
+        base = trend[0, src]
+        if big < o.fan_side_excess * base or small > o.fan_flat_share * big:
+            continue
+        for k in range(count):
+            i = src - step * (k + 1)
+            trend[0, i] = trend[0, src]
+            trend[1, i] = trend[1, src]
+            trend[2, i] = trend[2, src]
+            vals[1, i] += d[k] - delta[i]
+            vals[2, i] -= d[k] - delta[i]
+            delta[i] = d[k]
+
+
+@_jit
 def _refine(
     curve: CArray,
     field: NDArray[np.float32],
@@ -383,6 +513,7 @@ def _refine(
     # a thread across a break is judged against the width over a longer stretch, which a
     # thread as long as the trend's window cannot pull down
     thread_ref = _running_median(vals[:1], good, n, o.thread_trend_px / h, o.trend_stride)[0]
+    _hold_end_fans(z, normal, ref, vals, delta, trend, h, o)
     offset = np.empty(n)
     thread = np.zeros(n, np.bool_)
     for i in range(n):

@@ -16,13 +16,19 @@ numba): about a millisecond a wrist-camera mask, most of it OpenCV's contour tra
 3. Refinement, twice: stations every ``station_px`` along the current curve, unit normals
    from its smoothed tangent; the lightly blurred mask sampled along every normal at
    ``step_px`` (bilinear), outwards on each side from the centre to the first 0.5 crossing,
-   interpolated linearly. The centre is the midpoint of the two edges, except
+   interpolated linearly (within three widths: a fan at an end is that wide). The centre is
+   the midpoint of the two edges, except
    - where the width stands out above its running median and an edge stands out above its
      own running median more than the other (one side alone widens: a blob of melt stuck to
      the strip): that edge is cut back to its trend;
    - where one edge is no edge (the image border cuts the strip there, or no crossing within
      reach): the centre is half the width trend in from the other edge;
-   - where both sides widen alike (squeeze-out fin at a corner) the midpoint stands.
+   - where both sides widen alike (squeeze-out fin at a corner) the midpoint stands;
+   - over a fan at an end (the melt squeezed out at the frame's outer corner: the last
+     20-80 px widen to two or three widths) the midpoint stands too, unless one side alone
+     makes it: then each edge is judged against its trend from before the fan, measured
+     from the straight continuation of the centres there, and the widening edge is cut back
+     to what the other does (profile_rounds._hold_end_fans).
    Stations whose centre is not well on the mask (a break in the strip, its edge, a curl
    the coarse curve cut across) are dropped and their offsets interpolated from their
    neighbours. The offsets are smoothed by a Gaussian over arc length and the stations
@@ -73,7 +79,9 @@ class FastOptions:
     end_look_widths: float = 2.0  # direction out of an end: chord over this many widths
     coarse_trim: float = 1.0  # widths cut off the coarse curve's ends before round 0
     min_centre_field: float = 0.9  # a station on less of the blurred mask is dropped
-    reach: float = 1.0  # profiles reach this many widths (and the margin) to each side
+    # profiles reach this many widths (and the margin) to each side: a fan at an end is up
+    # to three widths wide (one width missed its far edges, and the centre went to one side)
+    reach: float = 3.0
     reach_margin_px: float = 3.0
     trend_px: float = 40.0  # running-median window of the width and of the midpoint
     trend_stride: int = 6  # the running median is taken every this many stations
@@ -83,6 +91,11 @@ class FastOptions:
     min_width_share: float = 0.5  # narrower than this share of the trend: a thread, dropped
     min_good_share: float = 0.5  # fewer stations with both edges: hand back (None)
     break_margin_widths: float = 0.5  # joined pieces: stations this near a break are bridged
+    fan_max_px: float = 100.0  # a fan: stations from an end wider than the trend this far in
+    fan_tol_px: float = 1.5  # ... by this (or a tenth of it), over less than fan_max_px,
+    fan_min_excess: float = 0.25  # ... and at their widest by this share of it
+    fan_side_excess: float = 2.0  # one side alone: an edge stands out this share of the width,
+    fan_flat_share: float = 0.15  # the other by less than this share of what that one does
 
 
 _DEFAULTS = FastOptions()

@@ -91,6 +91,67 @@ def test_symmetric_widening_keeps_the_middle() -> None:
     assert err["max"] < 0.5, err
 
 
+def _fan_mask(
+    p0: tuple[float, float],
+    p1: tuple[float, float],
+    width: float,
+    fan_px: float,
+    grow_left: float,
+    grow_right: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A straight strip whose last ``fan_px`` widen into a fan (melt squeezed out at the
+    frame's outer corner), each side by ``grow_*`` px at the end (left: the side of the
+    direction turned +90 degrees), on top of the strip: its centre stays the strip's."""
+    s = straight_seam(p0, p1, width)
+    a, b = np.asarray(p0), np.asarray(p1)
+    t = (b - a) / np.linalg.norm(b - a)
+    n = np.array([-t[1], t[0]])
+    st = b - fan_px * t
+    fan = np.array(
+        [
+            st + n * (0.5 * width - 0.5),
+            b + n * (0.5 * width + grow_left),
+            b - n * (0.5 * width + grow_right),
+            st - n * (0.5 * width - 0.5),
+        ]
+    )
+    mask = s.mask.copy()
+    cv2.fillPoly(mask, [np.round(fan * 16).astype(np.int32)], 255, cv2.LINE_AA, shift=4)
+    return np.where(mask > 127, 255, 0).astype(np.uint8), s.centerline_px
+
+
+@pytest.mark.parametrize(
+    ("p0", "p1", "width", "fan_px", "grow"),
+    [
+        ((100.0, 200.0), (520.0, 260.0), 12.0, 60.0, (0.0, 28.0)),
+        ((100.0, 200.0), (520.0, 260.0), 12.0, 60.0, (28.0, 0.0)),
+        ((560.0, 300.0), (120.0, 180.0), 10.0, 50.0, (26.0, 0.0)),
+    ],
+)
+def test_one_sided_end_fan_does_not_bend_the_end(
+    p0: tuple[float, float],
+    p1: tuple[float, float],
+    width: float,
+    fan_px: float,
+    grow: tuple[float, float],
+) -> None:
+    """A fan on one side only at an end (the strip 10-12 px, the fan to 36-40 px, the other
+    side straight): the centre runs on along the strip, not into the fan (it went 15 px
+    off: the profiles did not reach the fan's edge, and the trends widened with it)."""
+    mask, truth = _fan_mask(p0, p1, width, fan_px, *grow)
+    err = centerline_errors(_fast(mask), truth, middle=0.96)
+    assert err["max"] < 1.0 and err["endpoint"] < 1.5, err
+
+
+@pytest.mark.parametrize("grow", [12.0, 16.0])
+def test_symmetric_end_fan_keeps_the_middle(grow: float) -> None:
+    """Both sides widen alike into a fan at an end, 13 px to 37-45 px: the midpoint, out to
+    the tip (half the fan was beyond the profiles' reach: 5 px off to one side)."""
+    mask, truth = _fan_mask((100.0, 240.0), (540.0, 240.0), 13.0, 60.0, grow, grow)
+    err = centerline_errors(_fast(mask), truth, middle=0.96)
+    assert err["max"] < 0.6 and err["endpoint"] < 1.0, err
+
+
 def test_break_inside_one_blob_is_bridged() -> None:
     """A break the full width of the strip but for a 1 px thread along one edge: one blob,
     the stations in the gap are off the mask, and the line is bridged across it."""
