@@ -20,20 +20,16 @@ and "corner not certain enough (... coarse/fine agreement ...)".
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from app.vision.corner_locator import _choose_step
+from tests.app.vision.recorded_profiles import choose_on, load_profiles
 
 # Median cross-profiles recorded from _refine_edge (offsets in px, positive into the top
 # face) on the real member edges of the two corners, and where that edge's step lies.
-PROFILES = json.loads(
-    (Path(__file__).parent / "data_corner_profiles" / "faint_edges.json").read_text()
-)
+PROFILES = load_profiles("faint_edges.json")
 EXPECTED = {
     "faint_edge_strong_groove": 1.54,  # was: the groove at 17.5 px, unmatched
     # was: the groove at 20.5 px, unmatched; not the ramp's own maximum at -0.5 px either
@@ -47,15 +43,7 @@ EXPECTED = {
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_step_choice_on_faint_edges(name: str) -> None:
     case = PROFILES[name]
-    lo, hi, step = case["offsets"]
-    offsets = np.arange(lo, hi + 1e-9, step)
-    offset, _, matched, _ = _choose_step(
-        np.asarray(case["profile"]),
-        offsets,
-        np.asarray(case["ref"]),
-        case["band_px"],
-        case["groove_px"],
-    )
+    offset, matched = choose_on(case)
     assert matched, case["shows"]
     assert offset == pytest.approx(EXPECTED[name], abs=0.5), case["shows"]
 

@@ -12,14 +12,12 @@ located end to end.
 
 from __future__ import annotations
 
-import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 from scipy.ndimage import gaussian_filter1d
 
 from app.vision.corner_locator import _choose_step, _colour_difference
+from tests.app.vision.recorded_profiles import choose_on, load_profiles
 
 STEP = 0.5
 OFFSETS = np.arange(-36.0, 36.0 + 1e-9, STEP)
@@ -57,9 +55,7 @@ GROOVE = (63.0, 72.0, 116.0)
 
 # Median cross-profiles recorded from _refine_edge on the failing cases (the demo's frame 3
 # corner 2 and benchmark scenes), with what the step choice must make of them.
-PROFILES = json.loads(
-    (Path(__file__).parent / "data_corner_profiles" / "profiles.json").read_text()
-)
+PROFILES = load_profiles("profiles.json")
 EXPECTED = {
     # name: (offset px or None, matched)
     "groove_flank": (None, False),  # was taken for the edge: a 36 mm wrong corner
@@ -75,15 +71,7 @@ EXPECTED = {
 @pytest.mark.parametrize("name", sorted(EXPECTED))
 def test_step_choice_on_recorded_profiles(name: str) -> None:
     case = PROFILES[name]
-    lo, hi, step = case["offsets"]
-    offsets = np.arange(lo, hi + 1e-9, step)
-    offset, _, matched, _ = _choose_step(
-        np.asarray(case["profile"]),
-        offsets,
-        np.asarray(case["ref"]),
-        case["band_px"],
-        case["groove_px"],
-    )
+    offset, matched = choose_on(case)
     want_offset, want_matched = EXPECTED[name]
     assert matched is want_matched, case["shows"]
     if want_offset is not None:
