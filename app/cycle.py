@@ -69,6 +69,12 @@ class CycleSettings:
     max_seam_length: float = 1.6  # x the miter length (width * sqrt 2)
     min_residual_pass_m: float = 0.008  # shortest pass over leftover flash
     seam_corridor_m: float = 0.008  # detections must lie this close to the located seam line
+    # A first look whose only seam lies beside that corridor, parallel to the located seam
+    # (within ``reaim_angle_rad``), at most this far off it and as long as half the miter,
+    # shows where the seam runs better than the fixed camera did (it is the close-up): the
+    # wrist camera is moved above it and looks again, once. None: not done.
+    reaim_max_m: float | None = 0.016
+    reaim_angle_rad: float = 0.1
     residual_lane_m: float = 0.004  # leftovers wider across the seam get one cut per lane
     # After a pass, the segmenter also looks along the located seam line itself (its
     # ``along_line``, where it has one) and pieces scoring at least this count as flash left:
@@ -531,6 +537,18 @@ class CleaningCycle:
             detections, camera, base_from_camera, task, ctx["corner"], ctx["direction"]
         )
         inspection["off_seam_line"] = off_line
+        if seam_mask is None and off_line and not record.passes and "reaimed_m" not in ctx:
+            shift = self._reaim_shift(detections, camera, base_from_camera, task, ctx)
+            if shift is not None:
+                # the located corner was off across the seam: look again from above the seam
+                # the wrist camera sees, and judge that look against the corrected line
+                ctx["reaimed_m"] = float(np.linalg.norm(shift))
+                ctx["corner"] = ctx["corner"] + np.array([*shift, 0.0])
+                ctx["view_tcp_pose"], _ = self._view_pose(task, ctx["corner"], ctx["direction"])
+                inspection["reaimed_m"] = round(ctx["reaimed_m"], 5)
+                record.located["reaimed_from_wrist_m"] = round(ctx["reaimed_m"], 5)
+                self._wrist_overlay(record, frame.image, None, None)
+                return Phase.APPROACH
         if seam_mask is None:
             self._wrist_overlay(record, frame.image, None, None)
             record.message = "no seam seen" if record.passes else "no seam seen on the first look"
@@ -733,6 +751,56 @@ class CleaningCycle:
         vs, us = np.nonzero(union)
         box = (float(us.min()), float(vs.min()), float(us.max() + 1), float(vs.max() + 1))
         return SeamMask(union, max(det.score for det in kept), box, len(kept)), off_line
+
+    def _reaim_shift(
+        self,
+        detections: list[Any],
+        camera: Any,
+        base_from_camera: NDArray[np.float64],
+        task: CornerTask,
+        ctx: dict[str, Any],
+    ) -> NDArray[np.float64] | None:
+        """How far (base-frame xy, m) to move the located seam line across itself onto the
+        best detection that runs parallel to it just beside the corridor, or None.
+
+        Why: the fixed camera locates the corner to ~1-2 mm, but a wall band or a soft
+        shadow taken for the outer edge puts it 8-10 mm off (seed 31 of the sim demo, two
+        corners): the wrist camera then sees the whole seam beside the corridor, and the
+        corner was left uncut as if clean. A groove or an edge runs along a member, 45
+        degrees off the seam; a line parallel to the seam farther than ``reaim_max_m``
+        is not taken for it either."""
+        limit = self.settings.reaim_max_m
+        if limit is None:
+            return None
+        miter = task.profile_width_m * np.sqrt(2.0)
+        d = np.asarray(ctx["direction"][:2], dtype=np.float64)
+        n = np.array([-d[1], d[0]])
+        for det in sorted(detections, key=lambda x: -x.score):
+            pixels = np.argwhere(np.asarray(det.mask) > 0)[:, ::-1].astype(np.float64)
+            if len(pixels) < 10:
+                continue
+            if len(pixels) > 2000:
+                pixels = pixels[:: len(pixels) // 2000]
+            rel = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
+            rel = rel[:, :2] - ctx["corner"][:2]
+            centre = rel.mean(axis=0)
+            _, _, vt = np.linalg.svd(rel - centre, full_matrices=False)
+            axis = vt[0]
+            angle = float(np.arccos(np.clip(abs(float(axis @ d)), 0.0, 1.0)))
+            along = rel @ d
+            offset = float(np.median(rel @ n))
+            long_enough = float(np.ptp(along)) >= 0.5 * miter
+            # the corner can be as far off along the seam as across it
+            on_miter = along.min() > -limit and along.max() < miter + limit
+            if (
+                angle <= self.settings.reaim_angle_rad
+                and abs(offset) <= limit
+                and long_enough
+                and on_miter
+            ):
+                out: NDArray[np.float64] = offset * n
+                return out
+        return None
 
     def _implausible(
         self, points: NDArray[np.float64], task: CornerTask, direction: NDArray[np.float64]

@@ -219,6 +219,35 @@ def test_a_detection_off_the_located_seam_line_is_not_cut() -> None:
     assert "move_path" not in station.calls
 
 
+def test_a_seam_just_beside_the_corridor_is_looked_at_again_from_above_it() -> None:
+    # the located corner ~12 mm off across the seam: the whole seam beside the corridor
+    beside = np.zeros((480, 640), np.uint8)
+    beside[277:287, 170:470] = 1
+    # (the scripted camera does not move: the second look shows the seam where the first did,
+    # now on the corrected line)
+    station = ScriptedStation([[Detection(beside, 0.95)], [Detection(beside, 0.95)], []])
+    record = run(station)
+    assert record.status == "clean" and record.passes == 1
+    assert record.inspections[0]["off_seam_line"] == 1
+    assert 0.010 < record.inspections[0]["reaimed_m"] < 0.013
+    assert record.located["reaimed_from_wrist_m"] == record.inspections[0]["reaimed_m"]
+    phases = [t.phase for t in record.transitions]
+    assert phases[:5] == ["locate", "approach", "inspect", "approach", "inspect"]
+    # once only: a second look that shows it beside the corrected line is not followed
+    farther = np.zeros((480, 640), np.uint8)
+    farther[319:329, 170:470] = 1
+    station = ScriptedStation([[Detection(beside, 0.95)], [Detection(farther, 0.95)]])
+    record = run(station)
+    assert record.passes == 0 and "move_path" not in station.calls
+    assert "reaimed_m" not in record.inspections[1]
+    # a short piece beside the line is no reason to move
+    short = np.zeros((480, 640), np.uint8)
+    short[277:287, 170:230] = 1
+    station = ScriptedStation([[Detection(short, 0.95)]])
+    record = run(station)
+    assert record.passes == 0 and len(record.inspections) == 1
+
+
 def test_a_path_that_fails_validation_flags_the_corner_and_sends_nothing() -> None:
     station = ScriptedStation([[Detection(strip_mask(), 0.95)]])
     station.refuse_path = True
