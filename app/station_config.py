@@ -80,6 +80,10 @@ class CycleConfig(Config):
     # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
     view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
     max_direction_error_deg: float = Field(20.0, gt=0, le=90)
+    # A first look whose only seam lies parallel to the located one just beside the corridor
+    # (8 mm), at most this far off (m), moves the wrist camera above it for one more look:
+    # the close-up shows where the seam runs better than the fixed camera; null: off.
+    reaim_max_m: float | None = Field(0.016, gt=0.008, le=0.05)
     approach_joint_speed_rad_s: float = Field(1.0, gt=0, le=3.14)
 
 
