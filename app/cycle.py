@@ -93,6 +93,26 @@ class CycleSettings:
     approach_joint_accel: float = 1.4  # rad/s^2
 
 
+def _on_plane(
+    mask: Any,
+    camera: Any,
+    base_from_camera: NDArray[np.float64],
+    task: CornerTask,
+    corner: NDArray[np.float64],
+    max_points: int,
+) -> NDArray[np.float64]:
+    """A mask's pixels (every k-th, at most about ``max_points``) on the profile's top face,
+    base-frame xy relative to the located corner (m)."""
+    pixels = np.argwhere(np.asarray(mask) > 0)[:, ::-1].astype(np.float64)
+    if len(pixels) > max_points:
+        pixels = pixels[:: len(pixels) // max_points]
+    if len(pixels) == 0:
+        return np.zeros((0, 2))
+    rel = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
+    out: NDArray[np.float64] = rel[:, :2] - corner[:2]
+    return out
+
+
 # The share of a detection's pixels within the band already cut that makes it the cut's own
 # trace. Measured on the sim demo (seed 7, stage-5 model): the 8 detections after a pass were
 # all on cleaned corners (the cut had taken every flash cell); within the tool's radius
@@ -726,13 +746,9 @@ class CleaningCycle:
         corridor = self.settings.seam_corridor_m
         kept, off_line = [], 0
         for det in sorted(detections, key=lambda x: -x.score):
-            pixels = np.argwhere(np.asarray(det.mask) > 0)[:, ::-1].astype(np.float64)
-            if len(pixels) == 0:
+            rel = _on_plane(det.mask, camera, base_from_camera, task, corner, 500)
+            if len(rel) == 0:
                 continue
-            if len(pixels) > 500:
-                pixels = pixels[:: len(pixels) // 500]
-            rel = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
-            rel = rel[:, :2] - corner[:2]
             along, across = rel @ d, np.abs(rel @ n)
             inside = (across < corridor) & (along > -corridor) & (along < miter + corridor)
             if np.mean(inside) >= 0.5:
@@ -776,13 +792,9 @@ class CleaningCycle:
         d = np.asarray(ctx["direction"][:2], dtype=np.float64)
         n = np.array([-d[1], d[0]])
         for det in sorted(detections, key=lambda x: -x.score):
-            pixels = np.argwhere(np.asarray(det.mask) > 0)[:, ::-1].astype(np.float64)
-            if len(pixels) < 10:
+            rel = _on_plane(det.mask, camera, base_from_camera, task, ctx["corner"], 2000)
+            if len(rel) < 10:
                 continue
-            if len(pixels) > 2000:
-                pixels = pixels[:: len(pixels) // 2000]
-            rel = back_project_to_plane(camera, pixels, base_from_camera, task.profile_height_m)
-            rel = rel[:, :2] - ctx["corner"][:2]
             centre = rel.mean(axis=0)
             _, _, vt = np.linalg.svd(rel - centre, full_matrices=False)
             axis = vt[0]
