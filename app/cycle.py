@@ -779,10 +779,10 @@ class CleaningCycle:
         """How far (base-frame xy, m) to move the located seam line across itself onto the
         best detection that runs parallel to it just beside the corridor, or None.
 
-        Why: the fixed camera locates the corner to ~1-2 mm, but a wall band or a soft
-        shadow taken for the outer edge puts it 8-10 mm off (seed 31 of the sim demo, two
-        corners): the wrist camera then sees the whole seam beside the corridor, and the
-        corner was left uncut as if clean. A groove or an edge runs along a member, 45
+        Why: the fixed camera locates the corner to ~1-2 mm, but on seed 31 of the sim demo
+        it put two corners 8-9 mm off across the seam (why is not known yet): the wrist
+        camera then saw the whole seam beside the corridor, and the corner was left uncut
+        as if clean. A groove or an edge runs along a member, 45
         degrees off the seam; a line parallel to the seam farther than ``reaim_max_m``
         is not taken for it either."""
         limit = self.settings.reaim_max_m

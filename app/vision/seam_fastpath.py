@@ -79,8 +79,9 @@ class FastOptions:
     end_look_widths: float = 2.0  # direction out of an end: chord over this many widths
     coarse_trim: float = 1.0  # widths cut off the coarse curve's ends before round 0
     min_centre_field: float = 0.9  # a station on less of the blurred mask is dropped
-    # profiles reach this many widths (and the margin) to each side: a fan at an end is up
-    # to three widths wide (one width missed its far edges, and the centre went to one side)
+    # profiles reach this many widths (and the margin) to each side: a fan at an end was
+    # 25-47 px wide on 13-17 px strips (demo masks); one width missed its far edges, and
+    # the centre went to one side
     reach: float = 3.0
     reach_margin_px: float = 3.0
     trend_px: float = 40.0  # running-median window of the width and of the midpoint
