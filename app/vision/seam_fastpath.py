@@ -323,9 +323,7 @@ def _pick_pieces(
     cos_max = float(np.cos(np.deg2rad(rules.angle_deg)))
     info = []
     for comp in others:
-        b = comp.blob
-        stub = b.elongation < rules.min_elongation or b.length_px < rules.min_length_px
-        info.append((comp, _axis(comp), complex(*b.centroid_px), stub))
+        info.append((comp, _axis(comp), complex(*comp.blob.centroid_px), _is_stub(comp, rules)))
     joined = [main]
     while info:
         best = None
@@ -396,18 +394,51 @@ def fast_seam_centerline(
     coarse = _coarse(_pixels(main.crop), o, hull=_crop_hull([main], main.origin))
     if coarse is None:
         return None
-    joined, loose = (
-        _pick_pieces(main, coarse, others, rules or JoinRules(), o.bin_px)
-        if others
-        else ([main], [])
-    )
+    rules = rules or JoinRules()
+    res = _joined_centerline(main, coarse, others, image_size, spacing_px, rules, o)
+    if res is None and any(_is_stub(c, rules) for c in others):
+        # A ragged stub (a notched or cracked blob in a break) can make the joined pieces
+        # look folded across their axis, and then no piece would be joined at all: the path
+        # would stop at the break and leave the rest of the seam to the leftover cuts. A
+        # stub only has to say where the seam runs through its break: its convex hull does.
+        hulls = [_filled_hull(c) if _is_stub(c, rules) else c for c in others]
+        res = _joined_centerline(main, coarse, hulls, image_size, spacing_px, rules, o)
+    return res
+
+
+def _filled_hull(comp: Component) -> Component:
+    """The blob with its crop filled to its convex hull."""
+    pts = cv2.findNonZero(comp.crop)
+    crop = np.zeros_like(comp.crop)
+    cv2.fillConvexPoly(crop, cv2.convexHull(pts), 1)
+    return Component(comp.blob, crop, comp.origin, comp.holes, None)
+
+
+def _is_stub(comp: Component, rules: JoinRules) -> bool:
+    b = comp.blob
+    return b.elongation < rules.min_elongation or b.length_px < rules.min_length_px
+
+
+def _joined_centerline(
+    main: Component,
+    coarse: tuple[CArray, float],
+    others: list[Component],
+    image_size: tuple[int, int],
+    spacing_px: float,
+    rules: JoinRules,
+    o: FastOptions,
+) -> FastSeam | None:
+    """fast_seam_centerline's line through the main strip and the pieces of ``others`` that
+    continue it; None where the joined pieces fold back over their axis."""
+    joined, loose = _pick_pieces(main, coarse, others, rules, o.bin_px) if others else ([main], [])
     if len(joined) == 1:
         crop, origin = main.crop, main.origin
     else:
         crop, origin = _union(joined)
-        coarse = _coarse(_pixels(crop), o, pieces=True, hull=_crop_hull(joined, origin))
-        if coarse is None:
+        coarse_joined = _coarse(_pixels(crop), o, pieces=True, hull=_crop_hull(joined, origin))
+        if coarse_joined is None:
             return None
+        coarse = coarse_joined
     touches = any(c.blob.touches_border for c in joined)
     res = _centerline(crop, origin, touches, image_size, coarse, spacing_px, o, len(joined) > 1)
     if res is None:

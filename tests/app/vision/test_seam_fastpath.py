@@ -199,6 +199,41 @@ def test_break_between_pieces_is_joined_by_the_profile_method() -> None:
     assert centerline_errors(seam.centerline_px, s.centerline_px)["max"] < 2.0
 
 
+@pytest.mark.parametrize("angle", [0.0, 0.3, 0.9])
+@pytest.mark.parametrize("slot", [3, 4])
+def test_notched_stub_in_a_break_still_joins_the_pieces(angle: float, slot: int) -> None:
+    """Two breaks with a short stub between them, a slot cut into the stub along the seam:
+    the stub's two prongs look like the strip folding back across its axis. The stubs are
+    joined by their convex hulls, so the path runs the whole seam (before: the main piece
+    alone, 190 px of the seam left out at 0.3 rad; a demo mask, seed 11 frame011_corner2)."""
+    a = np.array([90.0, 120.0])
+    d = np.array([np.cos(angle), np.sin(angle)])
+    nrm = np.array([-d[1], d[0]])
+    length = 300.0 if angle > 0.8 else 440.0
+    s = straight_seam((a[0], a[1]), (a[0] + length * d[0], a[1] + length * d[1]), 14.0)
+    mask = s.mask.copy()
+
+    def cut(t0: float, t1: float, n0: float, n1: float) -> None:
+        box = np.array(
+            [
+                a + t0 * d + n0 * nrm,
+                a + t1 * d + n0 * nrm,
+                a + t1 * d + n1 * nrm,
+                a + t0 * d + n1 * nrm,
+            ]
+        )
+        cv2.fillPoly(mask, [np.round(box).astype(np.int32)], 0)
+
+    c = 0.5 * length
+    cut(c - 20, c - 8, -10, 10)
+    cut(c + 8, c + 20, -10, 10)
+    cut(c - 9, c + 4, -slot / 2, slot / 2)
+    seam = centerline_from_mask(mask, options=PathOptions(fast=True))
+    assert seam.pieces == 3
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["max"] < 0.5, err
+
+
 @pytest.mark.parametrize("angle", [0.0, 0.3, 0.6])
 @pytest.mark.parametrize("radius", [4, 6])
 def test_blob_at_a_short_break_does_not_pull_the_bridge(angle: float, radius: int) -> None:
