@@ -106,6 +106,16 @@ GROOVE_MAX_M = 0.0025  # decorative grooves on the top face are at most this wid
 WALL_BAND_MAX_M = 0.02  # widest wall band seen beside an edge (~D*Z/C_z at the view's edge)
 MEMBER_GAIN = 1.5  # the members' top faces may differ in brightness up to this factor ...
 HUE_TOL = 6.0  # ... when their colours agree to this (+ 4 %) after the gain (grey levels)
+# ... or when one is the other plus at most this much white (a specular highlight: 33 grey
+# levels seen between the two members of one glossy wood corner, sim seed 31)
+HIGHLIGHT_MAX = 48.0
+# the top face's brightness may change by this factor between its edge and the middle of
+# the member (~30 mm), at one hue: point lights 1.2-2.6 m up and up to 1.2 m aside change
+# the irradiance by up to ~4 % over that (1/r^2 and the incidence angle); 1.04 seen on sim
+# corners where a low-contrast table (~25 grey levels) left that change above the 35 % of
+# the contrast allowed for the top face's colour. Not more: a wall band of the top face's
+# hue, 13-20 % darker, would pass for top face
+FACE_GAIN = 1.08
 MAX_OFF_COLOUR = 0.0035  # in the top face's first 55 mm, no other colour wider than a groove
 # weights of the hypothesis score terms (edge supports are in [0, 1])
 INNER_W = 0.8
@@ -392,17 +402,66 @@ def _gain_residual(a: Array, b: Array) -> float | None:
     return residual if residual <= HUE_TOL + 0.04 * float(np.sqrt(bb)) else None
 
 
+def _shade_distance(a: Array, ref: Array) -> float:
+    """|a - g·ref| for the best gain g: how far ``a`` is from the top face's colour ``ref``
+    when the face is lit unevenly across its width; infinite when that gain is outside
+    [1/FACE_GAIN, FACE_GAIN] (darker or brighter than the lighting explains: a wall, a
+    shadow)."""
+    rr = float(ref @ ref)
+    if rr < 1e-9:
+        return float(np.linalg.norm(a - ref))
+    g = float(a @ ref / rr)
+    if not 1.0 / FACE_GAIN <= g <= FACE_GAIN:
+        return float("inf")
+    return float(np.linalg.norm(a - g * ref))
+
+
+def _longest_off_run(profile: Array, offsets: Array, start: float, ref: Array, tol: float) -> float:
+    """Longest run (px) of the profile from ``start`` inward whose colour is more than ``tol``
+    from the top face's (up to its shading)."""
+    m = offsets >= start
+    if not np.any(m):
+        return 0.0
+    rr = max(float(ref @ ref), 1e-9)
+    seg = profile[m]
+    g = np.clip(seg @ ref / rr, 1.0 / FACE_GAIN, FACE_GAIN)
+    off = np.linalg.norm(seg - g[:, None] * ref, axis=1) > tol
+    if not off.any():
+        return 0.0
+    edges = np.diff(np.concatenate([[0], off.astype(np.int8), [0]]))
+    runs = np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)
+    return float(runs.max()) * float(offsets[1] - offsets[0])
+
+
+def _highlight_residual(a: Array, b: Array) -> float | None:
+    """|a - (g·b + s·white)| for the best gain g in [1/MEMBER_GAIN, MEMBER_GAIN] and white
+    s in [0, HIGHLIGHT_MAX] when that leaves only a few grey levels (HUE_TOL + 4 %): ``a``
+    is ``b`` under a specular highlight, which adds the light's colour and so desaturates;
+    else None. A neutral ``b`` gives None: the gain alone already matches any grey."""
+    one = np.ones(3)
+    bb, b1, a1 = float(b @ b), float(b @ one), float(a @ one)
+    det = 3.0 * bb - b1 * b1
+    if det < 1e-6 * max(bb, 1.0):
+        return None
+    s = float(np.clip((bb * a1 - b1 * float(a @ b)) / det, 0.0, HIGHLIGHT_MAX))
+    g = float(np.clip((a - s) @ b / bb, 1.0 / MEMBER_GAIN, MEMBER_GAIN))
+    residual = float(np.linalg.norm(a - g * b - s))
+    return residual if residual <= HUE_TOL + 0.04 * float(np.sqrt(bb)) else None
+
+
 def _colour_difference(a: Array, b: Array) -> float:
     """How differently two top-face colours (BGR) look, allowing for lighting.
 
     The two members of one frame are one material, but their top faces can differ in
-    brightness by tens of per cent (specular gloss, grain direction, light falloff over
-    their lengths): for the same hue up to a gain the residual counts, otherwise the plain
-    distance (a shadowed table or another material beside a "member" differs in hue).
+    brightness by tens of per cent (grain direction, light falloff over their lengths) and
+    one can carry a specular highlight (brighter and paler): for the same hue up to a gain,
+    or up to a gain and a highlight, the residual counts, otherwise the plain distance (a
+    shadowed table or another material beside a "member" differs in hue).
     """
     plain = float(np.linalg.norm(a - b))
-    residual = _gain_residual(a, b)
-    return plain if residual is None else min(residual, plain)
+    fits = [_gain_residual(a, b), _highlight_residual(a, b), _highlight_residual(b, a)]
+    residuals = [r for r in fits if r is not None]
+    return min([plain, *residuals])
 
 
 def _score_material(grad: _Gradients, hyp: _Hypothesis, px: float) -> None:
@@ -808,9 +867,11 @@ def _choose_step(
     whose stronger step must not capture the weak one's sub-pixel search).
     """
     step = offsets[1] - offsets[0]
-    d = np.linalg.norm(profile[2:] - profile[:-2], axis=1) / (2 * step)
+    rise_d = (profile[2:] - profile[:-2]) / (2 * step)  # colour derivative (per px)
+    d = np.linalg.norm(rise_d, axis=1)
     pos = offsets[1:-1]
     d = np.where(np.abs(pos) <= search_px, d, 0.0)
+    rise_d = np.where(np.abs(pos)[:, None] <= search_px, rise_d, 0.0)
     peak = (d >= np.roll(d, 1)) & (d >= np.roll(d, -1))
     peak[[0, -1]] = False
     peak &= np.abs(pos) < search_px
@@ -819,9 +880,8 @@ def _choose_step(
     # shadow's edge can be ten times stronger than a real outer edge whose table fades into
     # the top face's brightness, and must not hide it (the groove would then be the only
     # step left, and the corner lost). So a weak step counts if it passes the top-face tests
-    # below with flat colour just inside it (no stronger step there: a ramp's maxima at the
-    # foot of a strong step have that step's transition inside, which can pass for top-face
-    # colour), and it is not weak against the strongest top-face step.
+    # below (flat colour just inside it, as every step must have), and it is not weak
+    # against the strongest top-face step.
     floor = max(0.28 * float(d.max()), 1.0)
     cand = np.flatnonzero(peak & (d > 1.0))
     if cand.size == 0:
@@ -845,7 +905,13 @@ def _choose_step(
         inside = colour(p + 2.0, p + 5.0)
         outside = colour(p - 5.0, p - 2.0)
         contrast = float(np.linalg.norm(ref - outside))
-        ok = contrast > MIN_STEP and float(np.linalg.norm(inside - ref)) < 0.35 * contrast
+        # top-face colour inside: near ``ref``, or near it up to the face's uneven lighting
+        # while the outside is not (on a low-contrast table that lighting is a large part of
+        # the contrast)
+        near = float(np.linalg.norm(inside - ref)) < 0.35 * contrast
+        apart = min(contrast, _shade_distance(outside, ref))
+        shaded = _shade_distance(inside, ref) < 0.35 * apart
+        ok = contrast > MIN_STEP and (near or shaded)
         # the step itself must rise towards the top face's colour (a table-to-shadow step
         # just outside a narrow wall has top-face colour a few px inside it too)
         rise = colour(p + 0.5, p + 1.5) - colour(p - 1.5, p - 0.5)
@@ -865,9 +931,18 @@ def _choose_step(
                 width = p - float(pos[out[-1]]) if out.size else np.inf
                 groove = abs(width - band_px) > max(1.5, 0.35 * band_px)
             ok = not groove
-        if ok and d[j] <= floor:
-            within = d[(pos > p) & (pos <= p + 5.0)]
+        if ok:
+            # the foot of a stronger rise into the top face's colour (a wall band or a
+            # penumbra narrower than the inside window, a ramp's own maximum) has that rise
+            # just inside it, which can pass for top-face colour: the top edge is the last
+            # rise. The far flank of a dark line at the edge (a bevel) rises the other way.
+            within = rise_d[(pos > p) & (pos <= p + 5.0)] @ (ref - outside) / contrast
             ok = within.size == 0 or float(within.max()) <= d[j]
+        if ok and groove_px > 0.0:
+            # the top face stays its colour inwards but for grooves: a cast shadow beside a
+            # dark wall band can have the top face's colour, the wall inside it does not
+            tol = max(0.35 * contrast, 12.0)
+            ok = _longest_off_run(profile, offsets, p + 2.0, ref, tol) <= groove_px
         if ok:
             matched.append((p, outside, float(d[j])))
     if matched:

@@ -20,12 +20,11 @@ and "corner not certain enough (... coarse/fine agreement ...)".
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import pytest
 
 from tests.app.vision.recorded_profiles import choose_on, load_profiles
+from tests.app.vision.sim_corners import render_corner
 
 # Median cross-profiles recorded from _refine_edge (offsets in px, positive into the top
 # face) on the real member edges of the two corners, and where that edge's step lies.
@@ -48,21 +47,6 @@ def test_step_choice_on_faint_edges(name: str) -> None:
     assert offset == pytest.approx(EXPECTED[name], abs=0.5), case["shows"]
 
 
-def _render_corner(seed: int, frame: int, corner: int) -> tuple[Any, Any, np.ndarray]:
-    from app.sim_world import SimWorld
-    from datasets.synthetic.cameras import fixed_camera
-    from datasets.synthetic.render import render
-
-    world = SimWorld(seed=seed, tool_radius_m=0.0035, cluttered=False)
-    world.present(frame, corner)
-    scene = world.current_scene()
-    camera = fixed_camera()
-    assert camera.base_from_camera is not None
-    rng = np.random.default_rng([seed, frame, corner, 0])  # as Station.present reseeds it
-    image = render(scene, camera, camera.base_from_camera, rng=rng).image
-    return scene, camera, image
-
-
 @pytest.mark.parametrize(
     ("seed", "frame", "corner"),
     [
@@ -74,7 +58,7 @@ def _render_corner(seed: int, frame: int, corner: int) -> tuple[Any, Any, np.nda
 def test_sim_corner_is_located(seed: int, frame: int, corner: int) -> None:
     from app.vision.corner_locator import locate_corner
 
-    scene, camera, image = _render_corner(seed, frame, corner)
+    scene, camera, image = render_corner(seed, frame, corner)
     result = locate_corner(image, camera, scene.profile_height)
     truth = scene.corner_truth(corner)
     error = np.linalg.norm(result.corner_base_m[:2] - np.asarray(truth.outer_vertex_base)[:2])
