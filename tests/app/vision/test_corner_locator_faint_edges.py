@@ -20,11 +20,10 @@ and "corner not certain enough (... coarse/fine agreement ...)".
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 from tests.app.vision.recorded_profiles import choose_on, load_profiles
-from tests.app.vision.sim_corners import render_corner
+from tests.app.vision.sim_corners import assert_located
 
 # Median cross-profiles recorded from _refine_edge (offsets in px, positive into the top
 # face) on the real member edges of the two corners, and where that edge's step lies.
@@ -56,13 +55,4 @@ def test_step_choice_on_faint_edges(name: str) -> None:
     ],
 )
 def test_sim_corner_is_located(seed: int, frame: int, corner: int) -> None:
-    from app.vision.corner_locator import locate_corner
-
-    scene, camera, image = render_corner(seed, frame, corner)
-    result = locate_corner(image, camera, scene.profile_height)
-    truth = scene.corner_truth(corner)
-    error = np.linalg.norm(result.corner_base_m[:2] - np.asarray(truth.outer_vertex_base)[:2])
-    assert error < 1e-3
-    assert result.confidence > 0.5
-    cos = float(result.seam_direction_base @ np.asarray(truth.seam_direction_base)[:2])
-    assert cos > np.cos(np.deg2rad(1.0))
+    assert_located(seed, frame, corner)

@@ -25,7 +25,7 @@ import pytest
 
 from app.vision.corner_locator import _colour_difference
 from tests.app.vision.recorded_profiles import choose_on, load_profiles
-from tests.app.vision.sim_corners import render_corner
+from tests.app.vision.sim_corners import assert_located
 
 # Median cross-profiles recorded from _refine_edge (offsets in px, positive into the top
 # face) on the real member edges of the flagged corners; "was" is the old step choice.
@@ -74,13 +74,4 @@ def test_a_highlight_does_not_match_another_hue() -> None:
     [(31, 2, 3), (31, 8, 1), (31, 13, 1), (31, 15, 2), (31, 16, 1), (11, 10, 1)],
 )
 def test_flagged_sim_corner_is_located(seed: int, frame: int, corner: int) -> None:
-    from app.vision.corner_locator import locate_corner
-
-    scene, camera, image = render_corner(seed, frame, corner)
-    result = locate_corner(image, camera, scene.profile_height)
-    truth = scene.corner_truth(corner)
-    error = np.linalg.norm(result.corner_base_m[:2] - np.asarray(truth.outer_vertex_base)[:2])
-    assert error < 1e-3
-    assert result.confidence > 0.5
-    cos = float(result.seam_direction_base @ np.asarray(truth.seam_direction_base)[:2])
-    assert cos > np.cos(np.deg2rad(1.0))
+    assert_located(seed, frame, corner)

@@ -164,6 +164,27 @@ def test_break_inside_one_blob_is_bridged() -> None:
     assert err["max"] < 0.5, err
 
 
+class _Strip:
+    """A straight strip from ``start`` at ``angle`` and its mask, edited in the strip's own
+    frame: ``t`` px along it from ``start``, ``n`` px across (to the left of travel)."""
+
+    def __init__(self, start: tuple[float, float], angle: float, length: float, width: float):
+        self.a = np.asarray(start, dtype=np.float64)
+        self.d = np.array([np.cos(angle), np.sin(angle)])
+        self.nrm = np.array([-self.d[1], self.d[0]])
+        end = self.at(length, 0.0)
+        self.seam = straight_seam((self.a[0], self.a[1]), (end[0], end[1]), width)
+        self.mask = self.seam.mask.copy()
+
+    def at(self, t: float, n: float) -> np.ndarray:
+        out: np.ndarray = self.a + t * self.d + n * self.nrm
+        return out
+
+    def cut(self, t0: float, t1: float, n0: float, n1: float) -> None:
+        box = np.array([self.at(t0, n0), self.at(t1, n0), self.at(t1, n1), self.at(t0, n1)])
+        cv2.fillPoly(self.mask, [np.round(box).astype(np.int32)], 0)
+
+
 @pytest.mark.parametrize("angle", [0.0, 0.4, 1.1])
 @pytest.mark.parametrize("gap", [24, 40])
 def test_break_joined_by_a_sliver_is_bridged_not_followed(angle: float, gap: int) -> None:
@@ -171,18 +192,10 @@ def test_break_joined_by_a_sliver_is_bridged_not_followed(angle: float, gap: int
     one edge, as long as the width trend's window or longer. The sliver's stations are
     threads, and the break is bridged like one between pieces (Hermite from half a width
     back): following the sliver put the path 5 px off on a demo mask (frame015_corner2)."""
-    a = np.array([90.0, 120.0])
-    d = np.array([np.cos(angle), np.sin(angle)])
-    nrm = np.array([-d[1], d[0]])
     length = 300.0 if angle > 1.0 else 440.0
-    s = straight_seam((a[0], a[1]), (a[0] + length * d[0], a[1] + length * d[1]), 14.0)
-    mask = s.mask.copy()
-    c = a + 0.5 * length * d
-    h = gap / 2
-    cut = np.array(
-        [c - h * d + 3 * nrm, c + h * d + 3 * nrm, c + h * d - 9 * nrm, c - h * d - 9 * nrm]
-    )
-    cv2.fillPoly(mask, [np.round(cut).astype(np.int32)], 0)  # leaves 4 px along +nrm
+    strip = _Strip((90.0, 120.0), angle, length, 14.0)
+    strip.cut(0.5 * length - gap / 2, 0.5 * length + gap / 2, -9, 3)  # leaves 4 px along +n
+    s, mask = strip.seam, strip.mask
     seam = centerline_from_mask(mask, options=PathOptions(fast=True))
     assert seam.pieces == 1
     err = centerline_errors(seam.centerline_px, s.centerline_px)
@@ -206,28 +219,13 @@ def test_notched_stub_in_a_break_still_joins_the_pieces(angle: float, slot: int)
     the stub's two prongs look like the strip folding back across its axis. The stubs are
     joined by their convex hulls, so the path runs the whole seam (before: the main piece
     alone, 190 px of the seam left out at 0.3 rad; a demo mask, seed 11 frame011_corner2)."""
-    a = np.array([90.0, 120.0])
-    d = np.array([np.cos(angle), np.sin(angle)])
-    nrm = np.array([-d[1], d[0]])
     length = 300.0 if angle > 0.8 else 440.0
-    s = straight_seam((a[0], a[1]), (a[0] + length * d[0], a[1] + length * d[1]), 14.0)
-    mask = s.mask.copy()
-
-    def cut(t0: float, t1: float, n0: float, n1: float) -> None:
-        box = np.array(
-            [
-                a + t0 * d + n0 * nrm,
-                a + t1 * d + n0 * nrm,
-                a + t1 * d + n1 * nrm,
-                a + t0 * d + n1 * nrm,
-            ]
-        )
-        cv2.fillPoly(mask, [np.round(box).astype(np.int32)], 0)
-
+    strip = _Strip((90.0, 120.0), angle, length, 14.0)
     c = 0.5 * length
-    cut(c - 20, c - 8, -10, 10)
-    cut(c + 8, c + 20, -10, 10)
-    cut(c - 9, c + 4, -slot / 2, slot / 2)
+    strip.cut(c - 20, c - 8, -10, 10)
+    strip.cut(c + 8, c + 20, -10, 10)
+    strip.cut(c - 9, c + 4, -slot / 2, slot / 2)
+    s, mask = strip.seam, strip.mask
     seam = centerline_from_mask(mask, options=PathOptions(fast=True))
     assert seam.pieces == 3
     err = centerline_errors(seam.centerline_px, s.centerline_px)
@@ -240,17 +238,10 @@ def test_blob_at_a_short_break_does_not_pull_the_bridge(angle: float, radius: in
     """A 6 px break across a straight strip, a blob of melt stuck on one side of the end
     next to it: the stations on that end cap are bridged with the break, so the line stays
     on the strip's axis (a straight bridge that kept them: 1.5 px off at 0.6 rad, r 4)."""
-    a = np.array([100.0, 240.0])
-    d = np.array([np.cos(angle), np.sin(angle)])
-    nrm = np.array([-d[1], d[0]])
-    s = straight_seam((a[0], a[1]), (a[0] + 420 * d[0], a[1] + 420 * d[1]), 10.0)
-    mask = s.mask.copy()
-    c = a + 210 * d
-    gap = np.array(
-        [c - 3 * d + 9 * nrm, c + 3 * d + 9 * nrm, c + 3 * d - 9 * nrm, c - 3 * d - 9 * nrm]
-    )
-    cv2.fillPoly(mask, [np.round(gap).astype(np.int32)], 0)
-    b = np.round(c + (3 + radius) * d + 5 * nrm).astype(int)
+    strip = _Strip((100.0, 240.0), angle, 420.0, 10.0)
+    strip.cut(207, 213, -9, 9)
+    b = np.round(strip.at(213 + radius, 5)).astype(int)
+    s, mask = strip.seam, strip.mask
     cv2.circle(mask, (int(b[0]), int(b[1])), radius, int(mask.max()), -1)
     seam = centerline_from_mask(mask, options=PathOptions(fast=True))
     assert seam.pieces == 2
