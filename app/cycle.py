@@ -17,7 +17,7 @@ import contextlib
 import enum
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 import numpy as np
@@ -60,6 +60,7 @@ class CycleSettings:
     min_locate_confidence: float = 0.3
     min_seam_score: float = 0.5
     view_height_m: float = 0.22  # wrist camera above the top face while inspecting
+    seam_look_frames: int = 1  # frames averaged on the first look (the seam's); later looks: one
     # The view must hold the miter and this much past each end (the fin squeezed out past
     # the outer corner is up to 4 mm, the located corner ~1-2 mm off): a longer miter (wide
     # profiles) is looked at from higher up rather than cut off by the image border.
@@ -509,7 +510,7 @@ class CleaningCycle:
     def _inspect(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
         from app.vision.seam_path import centerline_from_mask, centerline_to_base
 
-        frame = self.station.wrist_camera.capture()
+        frame = self._look(self.settings.seam_look_frames if not record.passes else 1)
         base_from_flange = self.station.robot.state().base_from_flange
         t0 = self.clock()
         segmenter = self.station.segmenter
@@ -636,6 +637,19 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["cuts_base"] = cuts
         return Phase.PLAN
+
+    def _look(self, frames: int) -> Any:
+        """A wrist-camera frame; with ``frames`` > 1 the mean of that many captures (the robot
+        stands still at the look pose, so only the sensor noise differs between them)."""
+        camera = self.station.wrist_camera
+        first = camera.capture()
+        if frames <= 1:
+            return first
+        total = first.image.astype(np.float32)
+        for _ in range(frames - 1):
+            total += camera.capture().image
+        mean = np.clip(np.rint(total / frames), 0, 255).astype(np.uint8)
+        return replace(first, image=mean)
 
     def _wrist_overlay(
         self, record: CornerRecord, image: Any, seam: Any, lines_px: list[Any] | None

@@ -126,6 +126,7 @@ class Station:
             min_side_flash_m2=c.min_side_flash_m2,
             swept_half_width_m=c.swept_half_width_m,
             view_height_m=c.view_height_m,
+            seam_look_frames=c.seam_look_frames,
             max_direction_error_rad=float(np.deg2rad(c.max_direction_error_deg)),
             reaim_max_m=c.reaim_max_m,
             approach_joint_speed=c.approach_joint_speed_rad_s,

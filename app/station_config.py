@@ -77,6 +77,10 @@ class CycleConfig(Config):
     # has already cut is the cut's own trace, not flash, and is not cut again: the tool's
     # cutting radius; null: off.
     swept_half_width_m: float | None = Field(None, gt=0, le=0.02)
+    # Frames averaged on the first look, the one whose seam becomes the cut: the scene and the
+    # robot are still, so the camera's noise falls by sqrt(n) and a faint seam (white flash on
+    # a white profile) is segmented from more than one noise draw. 1: a single frame.
+    seam_look_frames: int = Field(1, ge=1, le=8)
     # Wrist camera height above the top face while inspecting (m): 0.25 m is ~0.28 mm/px.
     view_height_m: float = Field(0.25, gt=0.05, lt=0.6)
     max_direction_error_deg: float = Field(20.0, gt=0, le=90)

@@ -32,6 +32,9 @@ cycle:
   # again; the sim tool's radius (sim.tool_radius_m)
   swept_half_width_m: 0.0035
   view_height_m: 0.25
+  # the first look segments the mean of 3 frames: seed 7 max path RMS 0.3685 -> 0.3367 mm,
+  # seed 11 corners over 0.3 mm 4 -> 2 (a faint seam's false breaks are noise-driven)
+  seam_look_frames: 3
 cleaning:
   speed_m_s: 0.03
   spacing_m: 0.002

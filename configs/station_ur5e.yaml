@@ -43,6 +43,7 @@ cycle:
   # again; your tool's cutting radius
   swept_half_width_m: 0.0035
   view_height_m: 0.25         # wrist camera above the top face: ~0.28 mm/px
+  seam_look_frames: 3         # frames averaged on the first look (~0.1 s more at 30 fps)
 cleaning:
   speed_m_s: 0.02             # start slow on a real cell; the sim runs 0.03
   spacing_m: 0.002

@@ -514,3 +514,19 @@ def test_a_simulator_reports_the_flash_left_after_each_pass() -> None:
     record = run(station)
     assert [i.get("sim_flash_left_mm2") for i in record.inspections] == [1.5, 0.0, None]
     assert "sim_flash_left_mm2" not in run(ScriptedStation([[]])).inspections[0]
+
+
+def test_the_first_look_segments_the_mean_of_its_frames_later_looks_one() -> None:
+    from app.cameras.camera import Frame
+
+    st = ScriptedStation([[Detection(strip_mask(), 0.9)], []])
+    levels = iter([10, 20, 60, 200])  # three frames for the first look, one for the next
+    st.wrist_camera.capture = lambda: Frame(
+        np.full((480, 640, 3), next(levels), np.uint8), 0.0, "wrist"
+    )
+    seen: list[int] = []
+    predict = st.segmenter.predict
+    st.segmenter.predict = lambda img: (seen.append(int(img[0, 0, 0])), predict(img))[1]
+    record = run(st, seam_look_frames=3)
+    assert record.status == "clean"
+    assert seen == [30, 200]
