@@ -17,7 +17,7 @@ import contextlib
 import enum
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -639,17 +639,10 @@ class CleaningCycle:
         return Phase.PLAN
 
     def _look(self, frames: int) -> Any:
-        """A wrist-camera frame; with ``frames`` > 1 the mean of that many captures (the robot
+        """A wrist-camera frame; with ``frames`` > 1 the mean of that many in a row (the robot
         stands still at the look pose, so only the sensor noise differs between them)."""
         camera = self.station.wrist_camera
-        first = camera.capture()
-        if frames <= 1:
-            return first
-        total = first.image.astype(np.float32)
-        for _ in range(frames - 1):
-            total += camera.capture().image
-        mean = np.clip(np.rint(total / frames), 0, 255).astype(np.uint8)
-        return replace(first, image=mean)
+        return camera.capture_mean(frames) if frames > 1 else camera.capture()
 
     def _wrist_overlay(
         self, record: CornerRecord, image: Any, seam: Any, lines_px: list[Any] | None

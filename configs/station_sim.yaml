@@ -32,8 +32,9 @@ cycle:
   # again; the sim tool's radius (sim.tool_radius_m)
   swept_half_width_m: 0.0035
   view_height_m: 0.25
-  # the first look segments the mean of 3 frames: seed 7 max path RMS 0.3685 -> 0.3367 mm,
-  # seed 11 corners over 0.3 mm 4 -> 2 (a faint seam's false breaks are noise-driven)
+  # the first look segments the mean of a 3-frame burst (one exposure, the sensor noise
+  # drawn per frame): path RMS max 0.3685 -> 0.2798 mm (seed 7), 0.4475 -> 0.4054 (11),
+  # 0.2621 -> 0.2485 (31); a faint white seam's false breaks and bends are noise-driven
   seam_look_frames: 3
 cleaning:
   speed_m_s: 0.03

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import abc
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -106,6 +106,17 @@ class Camera(Connectable):
         return Frame(
             image, frame.timestamp_s, frame.camera_name, frame.world_from_camera, frame.extras
         )
+
+    def capture_mean(self, frames: int) -> Frame:
+        """The mean of ``frames`` captures in a row (camera and scene standing still: only
+        the sensor noise differs, and it falls by sqrt(frames)); one capture for 1."""
+        first = self.capture()
+        if frames <= 1:
+            return first
+        total = first.image.astype(np.float32)
+        for _ in range(frames - 1):
+            total += self.capture().image
+        return replace(first, image=np.clip(np.rint(total / frames), 0, 255).astype(np.uint8))
 
     @abc.abstractmethod
     def _connect(self) -> None: ...

@@ -35,10 +35,21 @@ class SimCamera(Camera):
         self._rng = np.random.default_rng(seed)
         self.jpeg_quality = jpeg_quality
         self.last_extras: dict[str, Any] = {}
+        self._frames = 1
 
     def reseed(self, seed: int | list[int]) -> None:
         """Restart the noise stream (per corner, so runs are reproducible in any order)."""
         self._rng = np.random.default_rng(seed)
+
+    def capture_mean(self, frames: int) -> Frame:
+        """One rendering with ``frames`` draws of sensor noise, averaged: the frames of a real
+        burst share exposure, white balance and focus (separate captures here each draw their
+        own), and the scene is traced once. JPEG, when set, applies to the mean."""
+        self._frames = max(1, int(frames))
+        try:
+            return self.capture()
+        finally:
+            self._frames = 1
 
     def _connect(self) -> None:
         pass
@@ -47,7 +58,9 @@ class SimCamera(Camera):
         from datasets.synthetic.render import render
 
         world_from_camera = np.asarray(self._pose_source(), dtype=np.float64)
-        rendered = render(self._scene_source(), self.model, world_from_camera, rng=self._rng)
+        rendered = render(
+            self._scene_source(), self.model, world_from_camera, rng=self._rng, frames=self._frames
+        )
         image = rendered.image
         if self.jpeg_quality is not None:
             ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, self.jpeg_quality])

@@ -834,12 +834,15 @@ def render(
     *,
     rng: np.random.Generator | None = None,
     blur_sigma: float | None = None,
+    frames: int = 1,
 ) -> Rendered:
     """Render ``scene`` seen by ``camera`` at ``world_from_camera`` (base frame, 4x4).
 
     Without ``rng`` the image is noise-free and fully determined by the scene and pose; with it,
     exposure, white balance, gamma, blur, vignetting and sensor noise are drawn from ``rng``.
-    ``blur_sigma`` (px) overrides the optics' Gaussian blur (0 = none).
+    ``blur_sigma`` (px) overrides the optics' Gaussian blur (0 = none). ``frames`` > 1: the mean
+    of that many exposures with the same camera settings, each with its own sensor noise and
+    quantised to uint8 as a sensor would, rounded back to uint8.
     """
     T_wc = np.asarray(world_from_camera, dtype=np.float64).reshape(4, 4)
     frame_from_camera = scene.frame_from_base @ T_wc
@@ -916,8 +919,17 @@ def render(
         img = cv2.GaussianBlur(img, (0, 0), blur)
     if rng is not None and noise > 0:
         sigma = np.sqrt(np.float32(noise**2) + np.float32(0.05 * noise) * img)
-        img = img + rng.standard_normal(img.shape, dtype=np.float32) * sigma
-    image = np.clip(img + np.float32(0.5), 0, 255).astype(np.uint8)
+        shots = [
+            np.clip(img + rng.standard_normal(img.shape, dtype=np.float32) * sigma + 0.5, 0, 255)
+            for _ in range(max(1, frames))
+        ]
+        if len(shots) == 1:
+            image = shots[0].astype(np.uint8)
+        else:
+            mean = np.mean(np.floor(shots), axis=0)
+            image = np.clip(np.rint(mean), 0, 255).astype(np.uint8)
+    else:
+        image = np.clip(img + np.float32(0.5), 0, 255).astype(np.uint8)
     depth = hits.t.reshape(h, w).astype(np.float32)
     return Rendered(
         image=image,

@@ -520,13 +520,16 @@ def test_the_first_look_segments_the_mean_of_its_frames_later_looks_one() -> Non
     from app.cameras.camera import Frame
 
     st = ScriptedStation([[Detection(strip_mask(), 0.9)], []])
-    levels = iter([10, 20, 60, 200])  # three frames for the first look, one for the next
-    st.wrist_camera.capture = lambda: Frame(
-        np.full((480, 640, 3), next(levels), np.uint8), 0.0, "wrist"
-    )
+    looks: list[int] = []
+
+    def frame(level: int) -> Frame:
+        return Frame(np.full((480, 640, 3), level, np.uint8), 0.0, "wrist")
+
+    st.wrist_camera.capture_mean = lambda n: (looks.append(n), frame(30))[1]
+    st.wrist_camera.capture = lambda: (looks.append(1), frame(200))[1]
     seen: list[int] = []
     predict = st.segmenter.predict
     st.segmenter.predict = lambda img: (seen.append(int(img[0, 0, 0])), predict(img))[1]
     record = run(st, seam_look_frames=3)
     assert record.status == "clean"
-    assert seen == [30, 200]
+    assert looks == [3, 1] and seen == [30, 200]
