@@ -510,7 +510,8 @@ class CleaningCycle:
     def _inspect(self, task: CornerTask, record: CornerRecord, ctx: dict[str, Any]) -> Phase:
         from app.vision.seam_path import centerline_from_mask, centerline_to_base
 
-        frame = self._look(self.settings.seam_look_frames if not record.passes else 1)
+        frames = self.settings.seam_look_frames if not record.passes else 1
+        frame = self.station.wrist_camera.capture_mean(frames)
         base_from_flange = self.station.robot.state().base_from_flange
         t0 = self.clock()
         segmenter = self.station.segmenter
@@ -637,12 +638,6 @@ class CleaningCycle:
             return Phase.FLAGGED
         ctx["cuts_base"] = cuts
         return Phase.PLAN
-
-    def _look(self, frames: int) -> Any:
-        """A wrist-camera frame; with ``frames`` > 1 the mean of that many in a row (the robot
-        stands still at the look pose, so only the sensor noise differs between them)."""
-        camera = self.station.wrist_camera
-        return camera.capture_mean(frames) if frames > 1 else camera.capture()
 
     def _wrist_overlay(
         self, record: CornerRecord, image: Any, seam: Any, lines_px: list[Any] | None

@@ -920,14 +920,12 @@ def render(
     if rng is not None and noise > 0:
         sigma = np.sqrt(np.float32(noise**2) + np.float32(0.05 * noise) * img)
         shots = [
-            np.clip(img + rng.standard_normal(img.shape, dtype=np.float32) * sigma + 0.5, 0, 255)
+            np.clip(
+                img + rng.standard_normal(img.shape, dtype=np.float32) * sigma + 0.5, 0, 255
+            ).astype(np.uint8)
             for _ in range(max(1, frames))
         ]
-        if len(shots) == 1:
-            image = shots[0].astype(np.uint8)
-        else:
-            mean = np.mean(np.floor(shots), axis=0)
-            image = np.clip(np.rint(mean), 0, 255).astype(np.uint8)
+        image = shots[0] if len(shots) == 1 else np.rint(np.mean(shots, axis=0)).astype(np.uint8)
     else:
         image = np.clip(img + np.float32(0.5), 0, 255).astype(np.uint8)
     depth = hits.t.reshape(h, w).astype(np.float32)

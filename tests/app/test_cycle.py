@@ -50,7 +50,7 @@ class ScriptedStation:
             capture=lambda: SimpleNamespace(image=image), model=None
         )
         self.wrist_camera = SimpleNamespace(
-            capture=lambda: SimpleNamespace(image=image), model=WRIST
+            capture_mean=lambda frames: SimpleNamespace(image=image), model=WRIST
         )
         self.tcp_from_flange = np.eye(4)
         self.segmenter = SimpleNamespace(predict=lambda img: self.looks.pop(0))
@@ -525,8 +525,7 @@ def test_the_first_look_segments_the_mean_of_its_frames_later_looks_one() -> Non
     def frame(level: int) -> Frame:
         return Frame(np.full((480, 640, 3), level, np.uint8), 0.0, "wrist")
 
-    st.wrist_camera.capture_mean = lambda n: (looks.append(n), frame(30))[1]
-    st.wrist_camera.capture = lambda: (looks.append(1), frame(200))[1]
+    st.wrist_camera.capture_mean = lambda n: (looks.append(n), frame(30 if n > 1 else 200))[1]
     seen: list[int] = []
     predict = st.segmenter.predict
     st.segmenter.predict = lambda img: (seen.append(int(img[0, 0, 0])), predict(img))[1]
