@@ -17,6 +17,10 @@ Masks:
   varying width, long blobs of melt, squeeze-out at the outer corner, short breaks) with its
   true centerlines (the flash's wave, not the mask's middle), when that module is present
   (~0.4 s an image).
+- ``described``: ``n_described`` masks made to the hidden set's own description and nothing
+  more (app.vision.seam_synth.miter_seam: a miter at 3.2-4.8 px/mm, 2-5 mm wide, its width
+  varying by up to 25 % and its centre wavy by up to 0.4 mm, at 10-60 mm wavelengths; no
+  blobs, breaks or squeeze-out), area-coverage masks with exact centerlines.
 
 Errors are distances from the truth's points over the middle 90 % of its arc length to the
 path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
@@ -46,7 +50,12 @@ import numpy as np
 
 from app.vision.path_literal import literal_centerline
 from app.vision.seam_path import centerline_from_mask
-from app.vision.seam_synth import centerline_errors, point_to_polyline, random_seam
+from app.vision.seam_synth import (
+    centerline_errors,
+    miter_seam,
+    point_to_polyline,
+    random_seam,
+)
 
 SEED = 2026
 
@@ -182,6 +191,15 @@ def synthetic_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarr
     return out
 
 
+def described_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
+    rng = np.random.default_rng([seed, 4])
+    out = []
+    for _ in range(n):
+        s = miter_seam(rng)
+        out.append((s.mask, s.centerline_px))
+    return out
+
+
 def wrist_cases(n: int, seed: int = SEED) -> tuple[list[tuple[np.ndarray, np.ndarray]], int]:
     """``n`` masks and true centerlines of the team's wrist renderer ([] when it is absent),
     and how many partly cleaned seams were drawn and left out on the way."""
@@ -262,6 +280,7 @@ def main(
     n_cli: int = 5,
     figures: int = 0,
     n_alt: int = 60,
+    n_described: int = 100,
 ) -> dict[str, Any]:
     """Run the benchmark; returns the figures (bench.run_all writes them as JSON).
     ``figures``: PNGs of that many worst masks of each set in ``out_dir``
@@ -293,6 +312,12 @@ def main(
             result["alt"]["render_s"] = round(time.perf_counter() - t0, 1)
         else:
             result["alt"] = "datasets.synthetic.alt_wrist not available"
+    if n_described > 0:
+        t0 = time.perf_counter()
+        result["described"] = _score(
+            described_cases(n_described), literal_every, "described", figures, out_dir
+        )
+        result["described"]["render_s"] = round(time.perf_counter() - t0, 1)
     return result
 
 

@@ -69,6 +69,7 @@ def main(out_dir: Path) -> dict[str, Any]:
             "images": len(ds),
         },
         "segm": full["segm"],
+        "segm_by_kind": full["segm_by_kind"],
         "mean_iou": full["mean_iou"],
         "false_positive_images": full["false_positive_images"],
         "negatives": full["negatives"],

@@ -268,6 +268,70 @@ def random_seam(
     return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params=params)
 
 
+def _two_waves(rng: np.random.Generator, amp: float, lam: tuple[float, float], t: Array) -> Array:
+    """A smooth random function of ``t``: two sines of random wavelength in ``lam``, whose
+    amplitudes share ``amp``."""
+    share = float(rng.uniform(0.3, 0.7))
+    out = np.zeros_like(t)
+    for a in (amp * share, amp * (1.0 - share)):
+        out += a * np.sin(2 * np.pi * t / float(rng.uniform(*lam)) + float(rng.uniform(0, 6.3)))
+    return out
+
+
+def miter_seam(
+    rng: np.random.Generator,
+    size: tuple[int, int] = (640, 480),
+    *,
+    max_wave_mm: float = 0.4,
+    max_width_change: float = 0.25,
+    supersample: int = 6,
+) -> SynthSeam:
+    """A seam as the hidden wrist set of issue 3 describes it, and nothing more: a top-down
+    close-up at 3.2-4.8 px/mm of the flash along a frame corner's miter, 2-5 mm wide, its
+    width varying smoothly (by up to ``max_width_change`` of it) and its centre wavy (up to
+    ``max_wave_mm``), both at wavelengths of 10-60 mm. The miter runs from the outer corner
+    (the strip's tip, which the camera may or may not see) across the image; the camera
+    looks at a point between the outer corner and the miter's middle, so the inner end is
+    usually cut by the border. No blobs, breaks or squeeze-out (``random_seam`` has those).
+    """
+    w_img, h_img = size
+    px_per_mm = float(rng.uniform(3.2, 4.8))
+    miter_mm = float(rng.uniform(55.0, 100.0)) * np.sqrt(2.0)  # profile width x sqrt 2
+    angle = float(rng.uniform(-np.pi, np.pi))
+    u = np.array([np.cos(angle), np.sin(angle)])
+    n = np.array([-u[1], u[0]])
+    look_at = np.array([w_img / 2, h_img / 2]) + rng.uniform(-50, 50, 2)
+    corner = look_at - u * float(rng.uniform(0.2, 0.5)) * miter_mm * px_per_mm
+    t_mm = np.arange(0.0, miter_mm, 0.25 / px_per_mm)
+    wave = _two_waves(rng, float(rng.uniform(0.0, max_wave_mm)), (10.0, 60.0), t_mm)
+    w0 = float(rng.uniform(2.0, 5.0))
+    change = _two_waves(rng, float(rng.uniform(0.0, max_width_change)) * w0, (10.0, 60.0), t_mm)
+    width_mm = np.clip(w0 + change, 0.5 * w0, 1.5 * w0)
+    points = corner + (t_mm[:, None] * u + wave[:, None] * n) * px_per_mm
+    # only what the camera can see matters: the strip a few widths beyond the image
+    margin = 8.0 * float(width_mm.max()) * px_per_mm
+    near = (
+        (points[:, 0] > -margin)
+        & (points[:, 0] < w_img + margin)
+        & (points[:, 1] > -margin)
+        & (points[:, 1] < h_img + margin)
+    )
+    idx = np.flatnonzero(near)
+    sl = slice(int(idx[0]), int(idx[-1]) + 1) if idx.size else slice(0, 0)
+    x = (t_mm * px_per_mm)[sl]
+    width = _taper(x, float(miter_mm * px_per_mm), (width_mm * px_per_mm)[sl])
+    points = points[sl]
+    mask = render_strip(size, points, width, supersample=supersample)
+    truth, truth_w = _clip_to_image(points, width, size)
+    params: dict[str, float | bool] = {
+        "px_per_mm": px_per_mm,
+        "angle": angle,
+        "width_mm": w0,
+        "corner_in_image": bool(0 <= corner[0] <= w_img - 1 and 0 <= corner[1] <= h_img - 1),
+    }
+    return SynthSeam(mask=mask, centerline_px=truth, width_px=truth_w, params=params)
+
+
 def straight_seam(
     p0: tuple[float, float],
     p1: tuple[float, float],

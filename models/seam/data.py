@@ -51,6 +51,9 @@ class Sample:
     # where the seam runs or ran (COCO image field "seam_line_px", [[u, v], ...]), known even
     # on a cleaned corner: the knife trace and weld line there are the likeliest false seam
     seam_line: list[list[float]] = field(default_factory=list)
+    # COCO image field "partly_cleaned" (our generators write it): what a pass left of a seam,
+    # scored apart by evaluation; None where the source does not say
+    partly_cleaned: bool | None = None
 
     def masks(self) -> np.ndarray:
         """Instance masks, uint8[N, H, W] (crowd regions excluded)."""
@@ -209,6 +212,11 @@ def _read_coco(root: Path, ann_path: Path, data: dict[str, Any]) -> list[Sample]
             if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
                 raise InputError(f"{src}: seam_line_px: expected [[u, v], ...], got {line!r:.60}")
             sample.seam_line = pts.tolist()
+        partly = img.get("partly_cleaned")
+        if partly is not None:
+            if not isinstance(partly, bool):
+                raise InputError(f"{src}: partly_cleaned: expected true or false, got {partly!r}")
+            sample.partly_cleaned = partly
         samples[int(img["id"])] = sample
     for ann in data["annotations"]:
         src = f"{ann_path}: annotation {ann.get('id')}"

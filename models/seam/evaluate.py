@@ -86,6 +86,26 @@ def segm_summary(gt: dict[str, Any], results: list[dict[str, Any]]) -> dict[str,
     }
 
 
+def segm_by_kind(
+    gt: dict[str, Any], results: list[dict[str, Any]], partly_cleaned: dict[int, bool | None]
+) -> dict[str, Any]:
+    """``segm_summary`` apart for whole seams (with the negatives) and for partly cleaned
+    ones (what a pass left: slivers beside a knife trace, the hardest masks to trace), from
+    the images' ``partly_cleaned`` flags; {} when no image carries one."""
+    if all(v is None for v in partly_cleaned.values()):
+        return {}
+    out: dict[str, Any] = {}
+    for kind, want in (("whole_seams", False), ("partly_cleaned", True)):
+        ids = {i for i, v in partly_cleaned.items() if bool(v) == want}
+        anns = [a for a in gt["annotations"] if a["image_id"] in ids]
+        if not anns:
+            continue
+        sub = dict(gt, images=[im for im in gt["images"] if im["id"] in ids], annotations=anns)
+        summary = segm_summary(sub, [r for r in results if r["image_id"] in ids])
+        out[kind] = {"images": len(ids), "seams": len(anns), **summary}
+    return out
+
+
 def _iou(a: np.ndarray, b: np.ndarray) -> float:
     union = np.logical_or(a, b).sum()
     return float(np.logical_and(a, b).sum() / union) if union else 0.0
@@ -163,6 +183,9 @@ def evaluate_segmenter(
     metrics: dict[str, Any] = {
         "images": len(dataset),
         "segm": segm_summary(gt, results),
+        "segm_by_kind": segm_by_kind(
+            gt, results, {s.image_id: s.partly_cleaned for s in dataset.samples}
+        ),
         "mean_iou": float(np.mean(ious)) if ious else 0.0,
         "matched_seams": len(ious),
         "missed_seams": missed,

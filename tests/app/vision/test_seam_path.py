@@ -12,7 +12,7 @@ from app.vision.path_literal import literal_centerline
 from app.vision.seam_contour import binarize
 from app.vision.seam_ends import farthest_pair, farthest_pair_brute
 from app.vision.seam_path import centerline_from_mask, centerline_to_base
-from app.vision.seam_synth import centerline_errors, random_seam, straight_seam
+from app.vision.seam_synth import centerline_errors, miter_seam, random_seam, straight_seam
 
 
 @settings(max_examples=60, deadline=None)
@@ -98,6 +98,19 @@ def test_random_seams_accuracy(seed: int) -> None:
     # Longer windows fix this mask but cost more on the wrist masks (mean 0.159 -> 0.170).
     assert err["p95"] < (1.3 if seed == 7 else 1.2), err
     assert err["max"] < 2.0, err
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_seams_as_the_hidden_set_describes_them(seed: int) -> None:
+    """Issue 4's targets on masks made to the hidden wrist set's own description (a miter at
+    3.2-4.8 px/mm, 2-5 mm wide, varying width, waviness): on 200 such masks the worst point
+    was 0.83 px off and the pooled mean 0.065 px (bench_path's ``described`` set)."""
+    s = miter_seam(np.random.default_rng(4000 + seed), max_wave_mm=0.6, max_width_change=0.35)
+    seam = centerline_from_mask(s.mask)
+    err = centerline_errors(seam.centerline_px, s.centerline_px)
+    assert err["mean"] < 0.2, err
+    assert err["p95"] < 0.6, err
+    assert err["max"] < 1.5, err
 
 
 def test_squeeze_out_bulge_does_not_pull_the_path() -> None:

@@ -160,3 +160,17 @@ def test_coco_image_seam_line(tmp_path: Path) -> None:
     (root / "annotations.json").write_text(json.dumps(data))
     with pytest.raises(InputError, match="seam_line_px"):
         load_dataset(root)
+
+
+def test_coco_image_partly_cleaned_flag(tmp_path: Path) -> None:
+    _square_image(tmp_path)
+    root = _coco(tmp_path, [POLY])
+    assert load_dataset(root).samples[0].partly_cleaned is None
+    data = json.loads((root / "annotations.json").read_text())
+    data["images"][0]["partly_cleaned"] = True
+    (root / "annotations.json").write_text(json.dumps(data))
+    assert load_dataset(root).samples[0].partly_cleaned is True
+    data["images"][0]["partly_cleaned"] = "yes"
+    (root / "annotations.json").write_text(json.dumps(data))
+    with pytest.raises(InputError, match="partly_cleaned: expected true or false"):
+        load_dataset(root)

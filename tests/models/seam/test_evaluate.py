@@ -10,7 +10,7 @@ import pytest
 from pycocotools import mask as mask_utils
 
 from models.seam.data import encode_mask
-from models.seam.evaluate import coco_eval, segm_summary
+from models.seam.evaluate import coco_eval, segm_by_kind, segm_summary
 
 REF = "coco_eval_reference_faster_coco_eval"
 
@@ -105,6 +105,28 @@ def test_perfect_and_shifted_detections() -> None:
     assert s["at_iou"]["0.80"] == pytest.approx(1.0)
     assert 0.4 < s["at_iou"]["0.90"] < 0.6
     assert segm_summary(gt, [])["AP"] == 0.0
+
+
+def test_scores_apart_whole_and_partly_cleaned_seams() -> None:
+    """Images 1-2 whole seams found exactly, images 3-4 partly cleaned ones two rows too thick:
+    the whole seams score 1 at IoU 0.9, the partly cleaned 0, and together in between."""
+    gt, masks = _strip_gt(4)
+    res = []
+    for i, m in enumerate(masks):
+        t = m.copy()
+        if i >= 2:
+            ys = np.nonzero(m.any(1))[0]
+            t[ys.max() + 1 : ys.max() + 3, 5:75] = 1
+        res.append(
+            {"image_id": i + 1, "category_id": 1, "score": 0.9, "segmentation": encode_mask(t)}
+        )
+    kinds = segm_by_kind(gt, res, {1: False, 2: False, 3: True, 4: True})
+    assert kinds["whole_seams"]["images"] == 2 and kinds["whole_seams"]["seams"] == 2
+    assert kinds["whole_seams"]["at_iou"]["0.90"] == pytest.approx(1.0)
+    assert kinds["partly_cleaned"]["at_iou"]["0.90"] == pytest.approx(0.0)
+    assert kinds["partly_cleaned"]["at_iou"]["0.80"] == pytest.approx(1.0)
+    assert 0.0 < segm_summary(gt, res)["at_iou"]["0.90"] < 1.0
+    assert segm_by_kind(gt, res, dict.fromkeys(range(1, 5))) == {}
 
 
 def test_single_threshold_run_agrees_with_slice() -> None:
