@@ -18,6 +18,7 @@ BENCHMARKS: dict[str, str] = {
     "path": "bench.bench_path",
     "segment": "bench.bench_segment",
     "segment_alt": "bench.bench_segment_alt",
+    "segment_camera": "bench.bench_segment_camera",
     "robot": "bench.bench_robot",
     "station": "bench.bench_station",
     "calibration": "bench.bench_calibration",
