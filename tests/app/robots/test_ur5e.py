@@ -96,13 +96,22 @@ def test_every_ik_solution_reproduces_the_pose(q: list[float]) -> None:
     st.lists(st.floats(-0.05, 0.05), min_size=6, max_size=6),
 )
 def test_nearest_solution_is_nearest_to_the_reference(q: list[float], dq: list[float]) -> None:
+    """The solution returned reaches the pose and is no farther from the reference than ``q``
+    itself; away from every singularity it is ``q``. Near the shoulder singularity (the wrist
+    centre close to the shoulder cylinder) the two q1 branches lie close together and the
+    other one can be the nearer (hypothesis found q = [0, 0.328, 2.5, 0, 1, 0]: its second
+    branch lies 0.023 rad away, nearer a reference 0.031 rad off in q6 than q is)."""
     q_arr = np.asarray(q)
     if abs(math.sin(q_arr[4])) < 0.1 or abs(math.sin(q_arr[2])) < 0.1:
-        return  # singular: several branches coincide
+        return  # singular wrist or elbow: several branches coincide
     ref = q_arr + np.asarray(dq)
-    near = KIN.ik_nearest(KIN.fk(q_arr), ref)
+    T = KIN.fk(q_arr)
+    near = KIN.ik_nearest(T, ref)
     assert near is not None
-    assert np.max(np.abs(near - q_arr)) < 1e-6
+    assert np.max(np.abs(KIN.fk(near) - T)) < 1e-6
+    assert np.max(np.abs(near - ref)) <= np.max(np.abs(q_arr - ref)) + 1e-9
+    if KIN.wrist_center_radius(q_arr) > 0.05:  # 5 cm clear of the shoulder singularity
+        assert np.max(np.abs(near - q_arr)) < 1e-6
 
 
 def test_nearest_respects_joint_limits_and_uses_2pi_shifts() -> None:
