@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,7 @@ import numpy as np
 from app.vision.path_literal import literal_centerline
 from app.vision.seam_path import centerline_from_mask
 from app.vision.seam_synth import (
+    SynthSeam,
     centerline_errors,
     miter_seam,
     point_to_polyline,
@@ -182,22 +184,18 @@ def _score_masks(
     return out
 
 
+def _drawn(
+    make: Callable[[np.random.Generator], SynthSeam], n: int, rng: np.random.Generator
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    return [(s.mask, s.centerline_px) for s in (make(rng) for _ in range(n))]
+
+
 def synthetic_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        s = random_seam(rng)
-        out.append((s.mask, s.centerline_px))
-    return out
+    return _drawn(random_seam, n, np.random.default_rng(seed))
 
 
 def described_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
-    rng = np.random.default_rng([seed, 4])
-    out = []
-    for _ in range(n):
-        s = miter_seam(rng)
-        out.append((s.mask, s.centerline_px))
-    return out
+    return _drawn(miter_seam, n, np.random.default_rng([seed, 4]))
 
 
 def wrist_cases(n: int, seed: int = SEED) -> tuple[list[tuple[np.ndarray, np.ndarray]], int]:

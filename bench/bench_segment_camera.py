@@ -39,6 +39,13 @@ def _soft(im: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     return cv2.resize(small, (w, h), interpolation=cv2.INTER_LINEAR)  # 60 % of the resolution
 
 
+def _jpeg_50(im: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    _, buf = cv2.imencode(
+        ".jpg", np.clip(im, 0, 255).astype(np.uint8), [cv2.IMWRITE_JPEG_QUALITY, 50]
+    )
+    return cv2.imdecode(buf, cv2.IMREAD_COLOR).astype(np.float32)
+
+
 def _mono(im: np.ndarray, rng: np.random.Generator) -> np.ndarray:
     grey = cv2.cvtColor(np.clip(im, 0, 255).astype(np.uint8), cv2.COLOR_BGR2GRAY)
     return np.repeat(grey[..., None], 3, 2).astype(np.float32)
@@ -53,7 +60,7 @@ CHANGES: dict[str, Change] = {
     "soft_lens": _soft,
     "contrast_0.6": lambda im, rng: 128 + 0.6 * (im - 128),
     "monochrome": _mono,
-    "jpeg_50": lambda im, rng: im,  # the change is the encoding below
+    "jpeg_50": _jpeg_50,
 }
 
 
@@ -68,13 +75,9 @@ def write_variant(base: Path, out: Path, name: str) -> Path:
     for f in sorted((base / "images").iterdir()):
         im = cv2.imread(str(f), cv2.IMREAD_COLOR).astype(np.float32)
         changed = np.clip(CHANGES[name](im, rng), 0, 255).astype(np.uint8)
-        is_jpeg = f.suffix.lower() in (".jpg", ".jpeg")
-        quality = 50 if name == "jpeg_50" else 95
-        if name == "jpeg_50" and not is_jpeg:  # a PNG of the base set: JPEG'd, same file name
-            jpg = cv2.imencode(".jpg", changed, [cv2.IMWRITE_JPEG_QUALITY, quality])[1]
-            changed = cv2.imdecode(jpg, cv2.IMREAD_COLOR)
         target = tmp / "images" / f.name
-        params = [cv2.IMWRITE_JPEG_QUALITY, quality] if is_jpeg else []
+        # the base set's own format: its JPEGs at quality 95, its PNGs lossless
+        params = [cv2.IMWRITE_JPEG_QUALITY, 95] if f.suffix.lower() in (".jpg", ".jpeg") else []
         if not cv2.imwrite(str(target), changed, params):
             raise OSError(f"{target}: could not write the image")
     shutil.copy(base / "annotations.json", tmp / "annotations.json")

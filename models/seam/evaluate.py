@@ -91,7 +91,8 @@ def segm_by_kind(
 ) -> dict[str, Any]:
     """``segm_summary`` apart for whole seams (with the negatives) and for partly cleaned
     ones (what a pass left: slivers beside a knife trace, the hardest masks to trace), from
-    the images' ``partly_cleaned`` flags; {} when no image carries one."""
+    the images' ``partly_cleaned`` flags (an image without one counts as whole); {} when no
+    image carries one."""
     if all(v is None for v in partly_cleaned.values()):
         return {}
     out: dict[str, Any] = {}

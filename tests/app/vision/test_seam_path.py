@@ -103,8 +103,10 @@ def test_random_seams_accuracy(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(6))
 def test_seams_as_the_hidden_set_describes_them(seed: int) -> None:
     """Issue 4's targets on masks made to the hidden wrist set's own description (a miter at
-    3.2-4.8 px/mm, 2-5 mm wide, varying width, waviness): on 200 such masks the worst point
-    was 0.83 px off and the pooled mean 0.065 px (bench_path's ``described`` set)."""
+    3.2-4.8 px/mm, 2-5 mm wide, varying width, waviness), here with waves to 0.6 mm and width
+    changes to 35 %: on bench_path's 100 ``described`` masks (0.4 mm, 25 %) the worst point
+    was 0.52 px off and the pooled mean 0.066 px; with waves to 0.8 mm and width changes to
+    40 %, 0.81 px on 100 masks."""
     s = miter_seam(np.random.default_rng(4000 + seed), max_wave_mm=0.6, max_width_change=0.35)
     seam = centerline_from_mask(s.mask)
     err = centerline_errors(seam.centerline_px, s.centerline_px)
