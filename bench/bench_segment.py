@@ -48,15 +48,13 @@ def main(out_dir: Path) -> dict[str, Any]:
     from models.seam.evaluate import evaluate_segmenter
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    # one thread: on this 2-core machine it is the faster setting even when quiet (129-137
-    # against 172-211 ms an image with two; seampath evaluate --threads, 60 test images)
-    torch.set_num_threads(1)
     # rendered once and cached under the git-ignored runs/ (the results folder is tracked)
     data = Path(__file__).resolve().parents[1] / "runs" / "bench_segment_data"
     if not (data / "annotations.json").is_file():
         write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
     ds = load_dataset(data)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
+    seg.use_threads(2)  # the target's 2 cores (ONNX Runtime's; torch keeps one)
     full = evaluate_segmenter(seg, ds, out_dir=data.parent / "bench_segment_eval")
     rough = evaluate_segmenter(seg, ds, refine=False)
     one = evaluate_segmenter(seg, ds, passes=1)
@@ -79,9 +77,9 @@ def main(out_dir: Path) -> dict[str, Any]:
             "refine_1_pass": {"segm": one["segm"], "ms_per_image": one["ms_per_image"]},
             "refine_2_passes": {"segm": full["segm"], "ms_per_image": full["ms_per_image"]},
         },
-        # the reference figure was taken on both cores; ours runs on one (faster here)
+        # the reference figure was taken on both cores, as ours is
         "torchvision_maskrcnn_resnet50_fpn_ms": _resnet50_ms(w, h, threads=2),
         "torchvision_maskrcnn_resnet50_fpn_ms_1_thread": _resnet50_ms(w, h, threads=1),
         "image_size": [w, h],
-        "threads": torch.get_num_threads(),
+        "threads": {"onnx_runtime": seg.threads, "torch": torch.get_num_threads()},
     }

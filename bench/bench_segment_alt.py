@@ -104,14 +104,15 @@ def main(out_dir: Path) -> dict[str, Any]:
     from models.seam.evaluate import evaluate_segmenter
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    torch.set_num_threads(1)  # the machine is shared; judge speed by ms at one thread
     # images and overlays under the git-ignored runs/ (out_dir, bench/results, gets the JSON)
     data = ROOT / "runs" / "bench_segment_alt_data"
     if not (data / "annotations.json").is_file():
         write_alt_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
     ds = load_dataset(data)
     images = {im["id"]: im for im in read_json(data / "annotations.json")["images"]}
-    rec = _Recording(SeamSegmenter.load(DEFAULT_WEIGHTS))
+    seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
+    seg.use_threads(2)  # the target's 2 cores (ONNX Runtime's; torch keeps one)
+    rec = _Recording(seg)
     full = evaluate_segmenter(rec, ds, out_dir=ROOT / "runs" / "bench_segment_alt_eval")
     return {
         "weights": str(DEFAULT_WEIGHTS),
@@ -130,7 +131,7 @@ def main(out_dir: Path) -> dict[str, Any]:
         "negatives": full["negatives"],
         "false_positive_images": full["false_positive_images"],
         "ms_per_image": full["ms_per_image"],
-        "threads": torch.get_num_threads(),
+        "threads": {"onnx_runtime": seg.threads, "torch": torch.get_num_threads()},
         "breakdown": _breakdown(rec, ds, images),
         "overlays": str(ROOT / "runs" / "bench_segment_alt_eval" / "overlays"),
     }

@@ -100,7 +100,6 @@ def _row(m: dict[str, Any]) -> dict[str, Any]:
 
 
 def main(out_dir: Path) -> dict[str, Any]:
-    import torch
 
     from bench.bench_segment_alt import BENCH_N, BENCH_SEED
     from datasets.synthetic.alt_wrist import write_alt_wrist_set
@@ -108,11 +107,11 @@ def main(out_dir: Path) -> dict[str, Any]:
     from models.seam.evaluate import evaluate_segmenter
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    torch.set_num_threads(1)
     base = ROOT / "runs" / "bench_segment_alt_data"
     if not (base / "annotations.json").is_file():
         write_alt_wrist_set(base, n=BENCH_N, seed=BENCH_SEED)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
+    seg.use_threads(2)
     rows = {"unchanged": _row(evaluate_segmenter(seg, load_dataset(base)))}
     for name in CHANGES:
         data = write_variant(base, ROOT / "runs" / "bench_segment_camera" / name, name)

@@ -10,9 +10,9 @@ def add_inference_threads(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--threads",
         type=int,
-        default=1,
+        default=2,
         help=(
-            "torch and ONNX Runtime threads (1: on this 2-core machine, quiet, one thread ran "
-            "129-137 ms an image and two 172-211 ms; seampath evaluate, 60 test images)"
+            "cores for the model: ONNX Runtime's threads, torch keeps one (SeamSegmenter."
+            "use_threads); 2 on this 2-core machine: 102-107 ms an image, 1: 117-147 ms"
         ),
     )

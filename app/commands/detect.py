@@ -28,7 +28,6 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     import numpy as np
-    import torch
 
     import models.seam  # noqa: F401  (sets OMP_WAIT_POLICY before torch starts; see there)
     from app.errors import NothingFoundError
@@ -36,9 +35,9 @@ def run(args: argparse.Namespace) -> int:
     from models.seam.data import encode_mask
     from models.seam.infer import SeamSegmenter
 
-    torch.set_num_threads(max(1, args.threads))
     images = [(Path(p), read_image(p)) for p in args.images]  # bad files fail before any work
     seg = SeamSegmenter.load(args.weights, device=args.device)
+    seg.use_threads(args.threads)
     thr = seg.score_threshold if args.min_score is None else args.min_score
     out = Path(args.out)
     results, summary = [], []

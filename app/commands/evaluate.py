@@ -28,17 +28,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    import torch
-
     import models.seam  # noqa: F401  (sets OMP_WAIT_POLICY before torch starts; see there)
     from app.io_utils import to_json, write_json
     from models.seam.data import load_dataset
     from models.seam.evaluate import evaluate_segmenter
     from models.seam.infer import SeamSegmenter
 
-    torch.set_num_threads(max(1, args.threads))
     dataset = load_dataset(args.data)
     seg = SeamSegmenter.load(args.weights, device=args.device)
+    seg.use_threads(args.threads)
     out_dir = Path(args.out).parent if args.out else None
     metrics = evaluate_segmenter(
         seg, dataset, out_dir=out_dir, worst=args.worst, refine=False if args.no_refine else None

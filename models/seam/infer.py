@@ -130,8 +130,11 @@ class SeamSegmenter:
         refiner_cfg: RefinerConfig,
         inference: dict[str, Any] | None = None,
         device: str | torch.device = "cpu",
+        threads: int | None = None,
     ) -> None:
         self.device = resolve_device(device)
+        # ONNX Runtime's threads (None: torch's count when the sessions are built)
+        self.threads = threads
         self.detector = detector.to(self.device).eval()
         self.refiner = refiner.to(self.device).eval() if refiner is not None else None
         self.refiner_cfg = refiner_cfg
@@ -156,6 +159,24 @@ class SeamSegmenter:
             return "torch"
         return "onnx"
 
+    @property
+    def uses_onnx(self) -> bool:
+        """Whether the convolutional parts run in ONNX Runtime (else all in torch)."""
+        return self._runtime() == "onnx"
+
+    def use_threads(self, threads: int) -> None:
+        """Run inference on ``threads`` cores. With ONNX Runtime they go to its sessions and
+        torch keeps one: the ops left in torch (RPN, RoI heads, a few ms each) ran slower on
+        two threads (test set seed 303, 2 ORT threads: 102-107 ms an image with 1 torch
+        thread, 111-129 ms with 2). torch's count is process-wide."""
+        threads = max(1, int(threads))
+        if self.uses_onnx:
+            self._runner = self._backbone = None  # built again, with the new count
+            self.threads = threads
+            torch.set_num_threads(1)
+        else:
+            torch.set_num_threads(threads)
+
     def refiner_runner(self) -> Callable[[torch.Tensor], torch.Tensor]:
         """What runs the refiner: its ONNX Runtime export (built on first use) or the module."""
         assert self.refiner is not None
@@ -164,7 +185,7 @@ class SeamSegmenter:
         if self._runner is None:
             from models.seam.onnx_runtime import OnnxRefiner
 
-            self._runner = OnnxRefiner(self.refiner)
+            self._runner = OnnxRefiner(self.refiner, self.threads)
         return self._runner
 
     def backbone_runner(self) -> Callable[[torch.Tensor], dict[str, torch.Tensor]]:
@@ -174,7 +195,7 @@ class SeamSegmenter:
         if self._backbone is None:
             from models.seam.onnx_runtime import OnnxBackbone
 
-            self._backbone = OnnxBackbone(self.detector.backbone)
+            self._backbone = OnnxBackbone(self.detector.backbone, self.threads)
         return self._backbone
 
     def _detect(self, x: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -184,7 +205,16 @@ class SeamSegmenter:
         images, _ = det.transform([x])
         features = self.backbone_runner()(images.tensors)
         proposals, _ = det.rpn(images, features)
-        detections, _ = det.roi_heads(features, proposals, images.image_sizes)
+        heads = det.roi_heads
+        kept = heads.detections_per_img
+        if int(self.inference["max_refine"]) == 1:
+            # rough() keeps the best detection only, and the mask head's cost grows with the
+            # detections it is run on: 1 instead of 10 is ~5 ms an image (same detections)
+            heads.detections_per_img = 1
+        try:
+            detections, _ = heads(features, proposals, images.image_sizes)
+        finally:
+            heads.detections_per_img = kept
         return det.transform.postprocess(detections, images.image_sizes, original)[0]
 
     @property

@@ -42,6 +42,10 @@ class OnnxModel:
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = int(threads or torch.get_num_threads())
         opts.inter_op_num_threads = 1
+        # ORT's pool busy-waits after each run by default, taking the second core from the
+        # torch ops (RPN, RoI heads) that follow: 2 threads ran 158 ms an image spinning and
+        # 102-107 ms passive (test set seed 303, 1 torch thread; 1 ORT thread: 117-147 ms)
+        opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
         self.session = ort.InferenceSession(
             buf.getvalue(), opts, providers=["CPUExecutionProvider"]

@@ -109,3 +109,24 @@ def test_shipped_model_detects_the_same_with_both_runtimes() -> None:
         assert abs(sa - sb) < 1e-3
         assert np.allclose(ba, bb, atol=0.05)
         assert np.mean(ma != mb) < 1e-3
+
+
+def test_threads_go_to_onnx_runtime_and_its_pool_does_not_spin() -> None:
+    """``use_threads``: ORT's sessions get the cores, torch keeps one, and ORT's threads wait
+    passively (spinning took the core from the torch ops between runs: 158 against 102-107 ms
+    an image)."""
+    before = torch.get_num_threads()
+    try:
+        seg = _segmenter("auto")
+        seg.refiner_runner()  # built before: use_threads must rebuild it
+        seg.use_threads(2)
+        assert torch.get_num_threads() == 1
+        for runner in (seg.refiner_runner(), seg.backbone_runner()):
+            opts = runner.model.session.get_session_options()
+            assert opts.intra_op_num_threads == 2
+            assert opts.get_session_config_entry("session.intra_op.allow_spinning") == "0"
+        torch_only = _segmenter("torch")
+        torch_only.use_threads(2)
+        assert torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
