@@ -49,9 +49,17 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "refine": True,
     "refine_passes": 2,
     "full_line_passes": True,
-    # the last pass also sees its crop mirrored (1 = off, 2 = across the seam, 3 = and along):
-    # 2 measured on the stage-3 test set: AP90 0.694 -> 0.715, +8 ms an image
-    "refine_flips": 2,
+    # The last pass looks at its crop as it is and zoomed in (along_step and across_step times
+    # each scale; training's scale jitter spans 0.75-1.35), and averages the maps: finer edges
+    # across the strip. Measured on six sets (ours: test 303, tuning 404, validation 202, the
+    # bench's 77001; the alt renderer's 31 and 41), mean AP90 / AP75 over them:
+    #   scale 1 mirrored (refine_flips 2, the default before)      0.688 / 0.955
+    #   scales 1 and 0.7, not mirrored (these defaults; same time)  0.730 / 0.960
+    #   scales 1 and 0.7, each mirrored (+25 ms an image)           0.739 / 0.961
+    #   scales 1 and 0.8, each mirrored (+30 ms)                    0.730 / 0.968
+    # refine_flips: 1 = off, 2 = the crop mirrored across the seam too, 3 = and along it
+    "refine_flips": 1,
+    "refine_scales": [1.0, 0.7],
     # keep only the refined mask's seam: its largest blob, the blobs along its line, and blobs
     # this near those (refine.seam_pieces); None: every blob. 50 px, measured with the stage-5
     # model: test set (seed 303) AP75 0.919 -> 0.939, AP90 0.696 -> 0.733; the same on the
@@ -67,6 +75,19 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     # refined score = refiner's mean probability over the mask x min(1, length / this)
     "full_length_px": 300.0,
 }
+
+
+def _scales(value: Any) -> tuple[float, ...]:
+    """``inference.refine_scales``: a non-empty list of zoom factors in [0.5, 1.5]."""
+    try:
+        scales = tuple(float(v) for v in value)
+    except (TypeError, ValueError):
+        scales = ()
+    if not scales or not all(0.5 <= v <= 1.5 for v in scales):
+        raise InputError(
+            f"inference.refine_scales: expected a list of numbers in [0.5, 1.5], got {value!r}"
+        )
+    return scales
 
 
 @dataclass
@@ -298,6 +319,7 @@ class SeamSegmenter:
                     candidates=candidates,
                     full_line_passes=bool(inf["full_line_passes"]),
                     last_pass_flips=int(inf.get("refine_flips", 1)),
+                    last_pass_scales=_scales(inf.get("refine_scales", [1.0])),
                     max_gap_px=None if inf["max_gap_px"] is None else float(inf["max_gap_px"]),
                 )
                 if not mask.any():

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import cv2
 import numpy as np
@@ -343,6 +343,7 @@ def refine_mask(
     candidates: list[Axis] | None = None,
     full_line_passes: bool = True,
     last_pass_flips: int = 1,
+    last_pass_scales: tuple[float, ...] = (1.0,),
     max_gap_px: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
@@ -355,8 +356,9 @@ def refine_mask(
     previous mask, far more accurate than the detector's, so the seam lies centred and level;
     with ``full_line_passes`` their crops span that axis across the whole image too, so a seam
     the first (tilted) crop cut short is found whole. ``last_pass_flips``: test-time mirroring
-    of the last pass (see ``run_frame``). ``max_gap_px``: only the seam's pieces are kept
-    (``seam_pieces``).
+    of the last pass (see ``run_frame``). ``last_pass_scales``: the last pass runs once per
+    scale, its crop's along and across steps times it (0.7: zoomed in), and averages the maps.
+    ``max_gap_px``: only the seam's pieces are kept (``seam_pieces``).
     """
     h, w = image.shape[:2]
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
@@ -374,9 +376,13 @@ def refine_mask(
         axis = axis_from_mask(mask)
         if axis is None:
             break
-        frame = frame_for_axis(axis, w, h, cfg, full_line=full_line_passes)
-        flips = last_pass_flips if k == passes - 2 else 1
-        prob_img = run_frame(net, image, frame, device, flips)
+        last = k == passes - 2
+        maps = []
+        for s in last_pass_scales if last else (1.0,):
+            zoomed = cfg if s == 1.0 else replace(cfg, along_step=cfg.along_step * s)
+            frame = frame_for_axis(axis, w, h, zoomed, s, full_line=full_line_passes)
+            maps.append(run_frame(net, image, frame, device, last_pass_flips if last else 1))
+        prob_img = maps[0] if len(maps) == 1 else np.mean(maps, axis=0)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0

@@ -190,3 +190,40 @@ def test_mask_pixels_are_nonzero_in_order(dtype: type) -> None:
     for view in (m, m[:, 3:50], np.zeros_like(m)):
         got, want = mask_pixels(view), np.nonzero(view)
         assert all(np.array_equal(g, w) for g, w in zip(got, want, strict=True))
+
+
+def test_zoomed_last_pass_maps_back_onto_the_strip() -> None:
+    """``last_pass_scales``: the last pass also runs on a crop zoomed in 0.7x (more columns
+    along, finer rows across), and the averaged map lies on the strip as the unzoomed one does:
+    the zoomed frame's geometry maps back exactly."""
+    from models.seam.refine import refine_mask
+
+    seen: list[tuple[int, int]] = []
+
+    def bright(x: torch.Tensor) -> torch.Tensor:  # "seam" wherever the crop is bright
+        seen.append((int(x.shape[-2]), int(x.shape[-1])))
+        return (x.mean(1, keepdim=True) - 127.5) / 4.0
+
+    strip = _strip(30.0, width=12)
+    image = np.repeat(strip[..., None] * 255, 3, axis=2).astype(np.uint8)
+    cfg = RefinerConfig()
+    plain, _ = refine_mask(bright, image, strip > 0, cfg, passes=2)
+    n_plain = len(seen)
+    zoomed, _ = refine_mask(bright, image, strip > 0, cfg, passes=2, last_pass_scales=(1.0, 0.7))
+    calls = seen[n_plain:]
+    assert len(calls) == n_plain + 1  # one more run of the last pass
+    (h1, w1), (h07, w07) = calls[-2], calls[-1]
+    assert h1 == h07 == cfg.crop_height
+    assert abs(0.7 * w07 - w1) <= 8  # the same length of line (columns round up to 8s)
+    assert mask_iou(plain, strip > 0) > 0.9
+    assert mask_iou(zoomed, strip > 0) > 0.9
+    assert mask_iou(zoomed, plain) > 0.95
+
+
+@pytest.mark.parametrize("value", [[], [0.2], [1.0, 2.0], "1.0", None, ["x"]])
+def test_refine_scales_must_be_zoom_factors(value: object) -> None:
+    from app.errors import InputError
+    from models.seam.infer import _scales
+
+    with pytest.raises(InputError, match=r"inference\.refine_scales"):
+        _scales(value)
