@@ -100,7 +100,6 @@ def _row(m: dict[str, Any]) -> dict[str, Any]:
 
 
 def main(out_dir: Path) -> dict[str, Any]:
-
     from bench.bench_segment_alt import BENCH_N, BENCH_SEED
     from datasets.synthetic.alt_wrist import write_alt_wrist_set
     from models.seam.data import load_dataset

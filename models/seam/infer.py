@@ -160,6 +160,7 @@ class SeamSegmenter:
         self.refiner = refiner.to(self.device).eval() if refiner is not None else None
         self.refiner_cfg = refiner_cfg
         self.inference = {**INFERENCE_DEFAULTS, **(inference or {})}
+        _scales(self.inference["refine_scales"])  # a bad setting fails at load, not mid-run
         self._runner: Callable[[torch.Tensor], torch.Tensor] | None = None
         self._backbone: Callable[[torch.Tensor], dict[str, torch.Tensor]] | None = None
 
@@ -319,7 +320,7 @@ class SeamSegmenter:
                     candidates=candidates,
                     full_line_passes=bool(inf["full_line_passes"]),
                     last_pass_flips=int(inf.get("refine_flips", 1)),
-                    last_pass_scales=_scales(inf.get("refine_scales", [1.0])),
+                    last_pass_scales=_scales(inf["refine_scales"]),
                     max_gap_px=None if inf["max_gap_px"] is None else float(inf["max_gap_px"]),
                 )
                 if not mask.any():

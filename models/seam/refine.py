@@ -379,10 +379,10 @@ def refine_mask(
         last = k == passes - 2
         maps = []
         for s in last_pass_scales if last else (1.0,):
-            zoomed = cfg if s == 1.0 else replace(cfg, along_step=cfg.along_step * s)
+            zoomed = replace(cfg, along_step=cfg.along_step * s)
             frame = frame_for_axis(axis, w, h, zoomed, s, full_line=full_line_passes)
             maps.append(run_frame(net, image, frame, device, last_pass_flips if last else 1))
-        prob_img = maps[0] if len(maps) == 1 else np.mean(maps, axis=0)
+        prob_img = np.mean(maps, axis=0)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:
             return np.zeros((h, w), bool), 0.0

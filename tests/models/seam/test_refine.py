@@ -227,3 +227,13 @@ def test_refine_scales_must_be_zoom_factors(value: object) -> None:
 
     with pytest.raises(InputError, match=r"inference\.refine_scales"):
         _scales(value)
+
+
+def test_a_bad_refine_scales_setting_fails_at_load() -> None:
+    from app.errors import InputError
+    from models.seam.build import build_segmenter
+    from models.seam.infer import SeamSegmenter
+
+    det = build_segmenter(architecture="mobilenet_v3_fpn_cpu")
+    with pytest.raises(InputError, match=r"inference\.refine_scales"):
+        SeamSegmenter(det, None, RefinerConfig(), {"refine_scales": [3.0]})
