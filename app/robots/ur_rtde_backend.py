@@ -63,6 +63,10 @@ SAFETY_BIT_PROTECTIVE = 2
 # lag the control stream by a package or two).
 EXPLAIN_FALSE_S = 0.1
 SAFETY_BIT_EMERGENCY = 7
+# After a move returns, the receive stream may still hold packets from before its end (seen:
+# q 0.192 read after a blocking 0.2 rad moveJ at 1 rad/s); state() waits at most this long
+# for two fresh packets that agree, i.e. the robot at rest where the move ended.
+SETTLE_S = 0.2
 
 
 class URRTDERobot(Robot):
@@ -313,6 +317,23 @@ class URRTDERobot(Robot):
         finally:
             self._moving = False
         self._check(ok, method)
+        self._settle()
+
+    def _settle(self) -> None:
+        """Read state until two packets newer than the one at hand show the same joints (or
+        ``SETTLE_S`` passes), so that what a caller reads after a move is where it ended."""
+        deadline = time.monotonic() + SETTLE_S
+        last = self._state()
+        fresh = 0
+        while time.monotonic() < deadline:
+            time.sleep(0.002)
+            st = self._state()
+            if st.time_s == last.time_s:
+                continue
+            fresh += 1
+            if fresh >= 2 and np.array_equal(st.q, last.q):
+                return
+            last = st
 
     @staticmethod
     def _deadline(report: ValidationReport) -> float:
