@@ -55,8 +55,8 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     # bench's 77001; the alt renderer's 31 and 41), mean AP90 / AP75 over them:
     #   scale 1 mirrored (refine_flips 2, the default before)      0.688 / 0.955
     #   scales 1 and 0.7, not mirrored (these defaults; same time)  0.730 / 0.960
-    #   scales 1 and 0.7, each mirrored (+25 ms an image)           0.739 / 0.961
-    #   scales 1 and 0.8, each mirrored (+30 ms)                    0.730 / 0.968
+    #   scales 1 and 0.7, each mirrored (+24-31 ms an image)        0.739 / 0.961
+    #   scales 1 and 0.8, each mirrored (+26-41 ms)                 0.730 / 0.968
     # refine_flips: 1 = off, 2 = the crop mirrored across the seam too, 3 = and along it
     "refine_flips": 1,
     "refine_scales": [1.0, 0.7],
