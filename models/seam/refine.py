@@ -442,6 +442,7 @@ def training_crop(
     lines: list[Axis] | None = None,
     line_p: float = 0.0,
     hints: list[Axis] | None = None,
+    scale_range: tuple[float, float] = (0.75, 1.35),
 ) -> tuple[np.ndarray, np.ndarray]:
     """One (crop uint8[H, L, 3], target float32[H, L]) pair around a jittered seam axis.
 
@@ -455,7 +456,7 @@ def training_crop(
     """
     h, w = image.shape[:2]
     union = masks.max(0) if len(masks) else np.zeros((h, w), np.uint8)
-    scale = float(np.exp(rng.uniform(math.log(0.75), math.log(1.35))))
+    scale = float(np.exp(rng.uniform(math.log(scale_range[0]), math.log(scale_range[1]))))
     axis = None
     # an image without a seam teaches only where its false seams lie: where the seam was (the
     # knife trace, the weld line) or the detector saw one (``hints``), or along its lines

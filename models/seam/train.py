@@ -28,7 +28,7 @@ from typing import Any
 import cv2
 import numpy as np
 import torch
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from app.config import Config
 from app.errors import InputError
@@ -90,6 +90,10 @@ class TrainConfig(Config):
     # detector over the training images and add its detections' axes to those lines: the
     # refiner learns to reject exactly the false seams the detector proposes; 0 = never
     mine_minutes: float = Field(15.0, ge=0.0)
+    # the refiner's crops are sampled at along_step x s image px per column, s log-uniform in
+    # this range: it covers the rough mask's scale error and the zoomed views of inference's
+    # last pass (inference.refine_scales)
+    refiner_scale_range: tuple[float, float] = (0.75, 1.35)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
     # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
     # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
@@ -102,6 +106,13 @@ class TrainConfig(Config):
     refiner: dict[str, Any] = Field(default_factory=dict)
     inference: dict[str, Any] = Field(default_factory=dict)
     augment: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("refiner_scale_range")
+    @classmethod
+    def _scale_range(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not 0.25 <= v[0] <= v[1] <= 4.0:
+            raise ValueError("expected [low, high] with 0.25 <= low <= high <= 4")
+        return v
 
 
 # ----------------------------------------------------------------------------- data
@@ -186,6 +197,7 @@ def refiner_batch(
     aug: AugmentConfig,
     cfg: RefinerConfig,
     line_p: float = 0.0,
+    scale_range: tuple[float, float] = (0.75, 1.35),
 ) -> tuple[torch.Tensor, torch.Tensor]:
     crops, targets = [], []
     while len(crops) < n:
@@ -193,7 +205,7 @@ def refiner_batch(
         img = jpeg(cache.images[i], rng, aug)
         for _ in range(per_image):
             c, t = training_crop(
-                img, cache.masks[i], rng, cfg, cache.axes(i), line_p, cache.hints(i)
+                img, cache.masks[i], rng, cfg, cache.axes(i), line_p, cache.hints(i), scale_range
             )
             crops.append(photometric(c, rng, aug, with_jpeg=False))
             targets.append(t)
@@ -573,6 +585,7 @@ class Trainer:
             self.aug,
             self.refiner_cfg,
             self.cfg.refiner_line_p,
+            self.cfg.refiner_scale_range,
         )
         x, y = x.to(self.device), y.to(self.device)
         with torch.autocast(self.device.type, enabled=self.amp):

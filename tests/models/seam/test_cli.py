@@ -105,3 +105,23 @@ def test_train_and_evaluate_usage_errors(
     with pytest.raises(SystemExit) as exc:
         main(["train", "--out", "x"])
     assert exc.value.code == 2
+
+
+def test_a_bad_refiner_scale_range_is_a_one_line_error(
+    tmp_path: Path, strip_set: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text("refiner_scale_range: [1.2, 0.6]\n")
+    args = [
+        "train",
+        "--data",
+        str(strip_set),
+        "--out",
+        str(tmp_path / "r"),
+        "--config",
+        str(recipe),
+    ]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert "recipe.yaml: refiner_scale_range" in err and "low <= high" in err
+    assert "\n" not in err and not (tmp_path / "r" / "checkpoint.pt").exists()

@@ -74,6 +74,28 @@ def test_refiner_shapes_and_training_crop() -> None:
     assert target.min() >= 0.0 and target.max() <= 1.0
 
 
+def test_training_crop_samples_within_its_scale_range() -> None:
+    """A crop at scale s samples s px per row, so a 10 px strip spans 10 / s rows of the
+    target: the scale range a recipe sets is the one the refiner is trained at."""
+    image = np.full((480, 640, 3), 100, np.uint8)
+    masks = _strip(0, width=10)[None]
+
+    def rows_covered(scale: float) -> float:
+        rng = np.random.default_rng(1)
+        widths = []
+        for _ in range(40):
+            _, target = training_crop(
+                image, masks, rng, RefinerConfig(), scale_range=(scale, scale)
+            )
+            cols = target.sum(0)
+            if cols.max() > 0:
+                widths.append(float(np.median(cols[cols > 0.5 * cols.max()])))
+        return float(np.median(widths))
+
+    assert rows_covered(0.5) == pytest.approx(2 * rows_covered(1.0), rel=0.1)
+    assert rows_covered(1.0) == pytest.approx(10.0, abs=1.5)
+
+
 def test_box_axes_and_elongation() -> None:
     from models.seam.refine import box_axes, elongation
 
