@@ -17,3 +17,5 @@ mine_minutes: 15.0
 checkpoint_minutes: 3.0
 # stage 2 trains the whole detector on from stage 1 (not a fine-tune to a few images)
 freeze_backbone: false
+# the refiner's crop scales this stage was trained at (before stage 6 zoomed in)
+refiner_scale_range: [0.75, 1.35]

@@ -14,3 +14,5 @@ refiner_batch: 8
 refiner_line_p: 0.35
 mine_minutes: 15.0
 checkpoint_minutes: 3.0
+# the refiner's crop scales this stage was trained at (before stage 6 zoomed in)
+refiner_scale_range: [0.75, 1.35]

@@ -49,17 +49,21 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "refine": True,
     "refine_passes": 2,
     "full_line_passes": True,
-    # The last pass looks at its crop as it is and zoomed in (along_step and across_step times
-    # each scale; training's scale jitter spans 0.75-1.35), and averages the maps: finer edges
-    # across the strip. Measured on six sets (ours: test 303, tuning 404, validation 202, the
-    # bench's 77001; the alt renderer's 31 and 41), mean AP90 / AP75 over them:
+    # The last pass looks at its crop zoomed in (along_step and across_step times each scale)
+    # and averages the maps: finer edges across the strip. With the stage-5 refiner (trained at
+    # scales 0.75-1.35), mean AP90 / AP75 over six sets (ours: test 303, tuning 404, validation
+    # 202, the bench's 77001; the alt renderer's 31 and 41):
     #   scale 1 mirrored (refine_flips 2, the default before)      0.688 / 0.955
-    #   scales 1 and 0.7, not mirrored (these defaults; same time)  0.730 / 0.960
+    #   scales 1 and 0.7, not mirrored (same time)                  0.730 / 0.960
     #   scales 1 and 0.7, each mirrored (+24-31 ms an image)        0.739 / 0.961
-    #   scales 1 and 0.8, each mirrored (+26-41 ms)                 0.730 / 0.968
+    # Stage 6 trained the refiner at 0.55-1.1 (configs/train_seam_refiner_zoom.yaml); with it,
+    # mean AP90 / AP75 over those six sets and a fresh one (seed 9090, 200 images):
+    #   scales 1 and 0.7     0.779 / 0.958      scales 0.8 and 0.6     0.806 / 0.967
+    #   scales 0.8 and 0.65  0.811 / 0.969      scales 0.7 and 0.55    0.810 / 0.967
+    #   (the stage-5 refiner at 1 and 0.7 on the same seven sets: 0.736 / 0.957)
     # refine_flips: 1 = off, 2 = the crop mirrored across the seam too, 3 = and along it
     "refine_flips": 1,
-    "refine_scales": [1.0, 0.7],
+    "refine_scales": [0.8, 0.65],
     # keep only the refined mask's seam: its largest blob, the blobs along its line, and blobs
     # this near those (refine.seam_pieces); None: every blob. 50 px, measured with the stage-5
     # model: test set (seed 303) AP75 0.919 -> 0.939, AP90 0.696 -> 0.733; the same on the

@@ -442,7 +442,7 @@ def training_crop(
     lines: list[Axis] | None = None,
     line_p: float = 0.0,
     hints: list[Axis] | None = None,
-    scale_range: tuple[float, float] = (0.75, 1.35),
+    scale_range: tuple[float, float] = (0.55, 1.1),
 ) -> tuple[np.ndarray, np.ndarray]:
     """One (crop uint8[H, L, 3], target float32[H, L]) pair around a jittered seam axis.
 

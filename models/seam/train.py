@@ -90,10 +90,11 @@ class TrainConfig(Config):
     # detector over the training images and add its detections' axes to those lines: the
     # refiner learns to reject exactly the false seams the detector proposes; 0 = never
     mine_minutes: float = Field(15.0, ge=0.0)
-    # the refiner's crops are sampled at along_step x s image px per column, s log-uniform in
-    # this range: it covers the rough mask's scale error and the zoomed views of inference's
-    # last pass (inference.refine_scales)
-    refiner_scale_range: tuple[float, float] = (0.75, 1.35)
+    # the refiner's crops are sampled at along_step x s image px per column (and s px per row),
+    # s log-uniform in this range: it covers the rough mask's scale error and the zoomed views
+    # of inference's last pass (inference.refine_scales 0.8 and 0.65). Stages 1-5 of the
+    # shipped model were trained at 0.75-1.35 (their configs say so), stage 6 at this default
+    refiner_scale_range: tuple[float, float] = (0.55, 1.1)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
     # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
     # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
@@ -197,7 +198,7 @@ def refiner_batch(
     aug: AugmentConfig,
     cfg: RefinerConfig,
     line_p: float = 0.0,
-    scale_range: tuple[float, float] = (0.75, 1.35),
+    scale_range: tuple[float, float] = (0.55, 1.1),
 ) -> tuple[torch.Tensor, torch.Tensor]:
     crops, targets = [], []
     while len(crops) < n:

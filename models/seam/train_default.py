@@ -22,6 +22,10 @@ stopped (training resumes from its checkpoint):
    plus two sets of ``--alt-n`` images from the second, independent renderer
    (``datasets.synthetic.alt_wrist``: rounded, glossy beads, which our renderer does not draw);
    ``--stage5-minutes 0`` skips it;
+3e. stage 6: configs/train_seam_refiner_zoom.yaml (the refiner alone, its crops sampled finer:
+   scales 0.55-1.1 instead of 0.75-1.35) from stage 5's weights for ``--stage6-minutes`` on
+   stage 2's images, the first hard set and the first alt set (the shipped run had those three
+   at hand); ``--stage6-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -48,6 +52,7 @@ CONFIG = REPO / "configs" / "train_seam.yaml"
 CONFIG_STAGE2 = REPO / "configs" / "train_seam_continue.yaml"
 CONFIG_STAGE3 = REPO / "configs" / "train_seam_refiner.yaml"
 CONFIG_STAGE4 = REPO / "configs" / "train_seam_refiner_continue.yaml"
+CONFIG_STAGE6 = REPO / "configs" / "train_seam_refiner_zoom.yaml"
 HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
 HARD2_MIX = {"negative_fraction": 0.3, "partly_cleaned_fraction": 0.5}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
@@ -140,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stage5-minutes", type=float, default=60.0)
     parser.add_argument("--alt-n", type=int, default=300, help="stage 5: images per alt set")
     parser.add_argument("--alt-seeds", type=int, nargs=2, default=[11, 12])
+    parser.add_argument("--stage6-minutes", type=float, default=60.0)
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -230,6 +236,16 @@ def main(argv: list[str] | None = None) -> int:
         _stage(run5, sets, CONFIG_STAGE4, args.stage5_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE4.relative_to(REPO)), "run": run5})
         run = run5
+    stage6_sets: list[Path] = []
+    if args.stage6_minutes > 0:
+        stage6_sets = [data.get("train2", data["train"])]
+        stage6_sets += [data[k] for k in ("hard",) if k in data]
+        if args.stage5_minutes > 0:
+            stage6_sets.append(root / "alt0")
+        run6 = args.out / "run6"
+        _stage(run6, stage6_sets, CONFIG_STAGE6, args.stage6_minutes, run / "model.pt")
+        stages_run.append({"config": str(CONFIG_STAGE6.relative_to(REPO)), "run": run6})
+        run = run6
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
     training_stages = [
@@ -284,6 +300,10 @@ def main(argv: list[str] | None = None) -> int:
                 "images": args.alt_n,
                 "seeds": list(args.alt_seeds),
             },
+            "refiner_stage6": {
+                "sets": [str(p.relative_to(args.out)) for p in stage6_sets],
+                "config": str(CONFIG_STAGE6.relative_to(REPO)),
+            },
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
         },
@@ -291,7 +311,8 @@ def main(argv: list[str] | None = None) -> int:
         + args.stage2_minutes
         + args.stage3_minutes
         + args.stage4_minutes
-        + args.stage5_minutes,
+        + args.stage5_minutes
+        + args.stage6_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")
