@@ -71,6 +71,9 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "max_gap_px": 50.0,
     # "auto": the refiner through ONNX Runtime on the CPU when it is installed (faster), else
     # torch; "torch" or "onnx" to force one
+    # ONNX Runtime runs the checkpoint's int8 refiner when it has one (export --int8-data);
+    # False: float32 (see the manifest for what int8 costs in AP and saves in time)
+    "refiner_int8": True,
     "runtime": "auto",  # later passes' crops span the whole axis line, not mask + margin
     "nms_iou": 0.5,
     # try the box's diagonals / long side too when the rough mask is not a clear strip
@@ -156,6 +159,7 @@ class SeamSegmenter:
         inference: dict[str, Any] | None = None,
         device: str | torch.device = "cpu",
         threads: int | None = None,
+        refiner_int8: dict[str, Any] | None = None,
     ) -> None:
         self.device = resolve_device(device)
         # ONNX Runtime's threads (None: torch's count when the sessions are built)
@@ -165,6 +169,8 @@ class SeamSegmenter:
         self.refiner_cfg = refiner_cfg
         self.inference = {**INFERENCE_DEFAULTS, **(inference or {})}
         _scales(self.inference["refine_scales"])  # a bad setting fails at load, not mid-run
+        # the checkpoint's int8 export of the refiner: {"onnx": uint8 tensor, "of": digest}
+        self.refiner_int8 = refiner_int8
         self._runner: Callable[[torch.Tensor], torch.Tensor] | None = None
         self._backbone: Callable[[torch.Tensor], dict[str, torch.Tensor]] | None = None
 
@@ -211,8 +217,20 @@ class SeamSegmenter:
         if self._runner is None:
             from models.seam.onnx_runtime import OnnxRefiner
 
-            self._runner = OnnxRefiner(self.refiner, self.threads)
+            self._runner = OnnxRefiner(self.refiner, self.threads, self._int8_model())
         return self._runner
+
+    def _int8_model(self) -> bytes | None:
+        """The int8 refiner to run: when the checkpoint has one made from these very weights
+        and ``inference.refiner_int8`` is on; else None (float32)."""
+        if not (self.refiner_int8 and self.inference.get("refiner_int8", True)):
+            return None
+        from models.seam.onnx_runtime import state_digest
+
+        assert self.refiner is not None
+        if self.refiner_int8.get("of") != state_digest(self.refiner):
+            return None  # weights changed after it was made: it would run other weights
+        return self.refiner_int8["onnx"].numpy().tobytes()
 
     def backbone_runner(self) -> Callable[[torch.Tensor], dict[str, torch.Tensor]]:
         """What runs the detector's backbone: its ONNX Runtime export or the module."""
@@ -260,7 +278,8 @@ class SeamSegmenter:
         if ckpt.get("refiner"):
             refiner = RefinerNet(rcfg.base_channels)
             load_state_checked(refiner, ckpt["refiner"], path, "refiner")
-        return cls(detector, refiner, rcfg, cfg.get("inference"), device)
+        int8 = ckpt.get("refiner_int8") if refiner is not None else None
+        return cls(detector, refiner, rcfg, cfg.get("inference"), device, refiner_int8=int8)
 
     @classmethod
     def load(

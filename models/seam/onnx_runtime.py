@@ -11,34 +11,43 @@ precision (tests/models/seam/test_onnx_runtime.py).
 
 from __future__ import annotations
 
+import hashlib
 import io
+import logging
+import tempfile
 import warnings
 from collections import OrderedDict
+from pathlib import Path
 
 import numpy as np
 import torch
 from torch import nn
 
 
-class OnnxModel:
-    """A module with one image-like input [B, C, H, W] (any B, H, W) as an ORT session."""
+def onnx_bytes(net: nn.Module, example: torch.Tensor) -> bytes:
+    """``net`` (float32, eval) as an ONNX model with a dynamic [B, C, H, W] input ``x``."""
+    net = net.float().eval()
+    buf = io.BytesIO()
+    with warnings.catch_warnings(), torch.no_grad():
+        warnings.simplefilter("ignore")  # tracer warnings about shape-dependent Python ints
+        torch.onnx.export(
+            net,
+            (example,),
+            buf,
+            input_names=["x"],
+            dynamic_axes={"x": {0: "b", 2: "h", 3: "w"}},
+            opset_version=17,
+            dynamo=False,
+        )
+    return buf.getvalue()
 
-    def __init__(self, net: nn.Module, example: torch.Tensor, threads: int | None = None) -> None:
+
+class OnnxModel:
+    """An ONNX model with one image-like input [B, C, H, W] (any B, H, W) as an ORT session."""
+
+    def __init__(self, model: bytes, threads: int | None = None) -> None:
         import onnxruntime as ort
 
-        net = net.float().eval()
-        buf = io.BytesIO()
-        with warnings.catch_warnings(), torch.no_grad():
-            warnings.simplefilter("ignore")  # tracer warnings about shape-dependent Python ints
-            torch.onnx.export(
-                net,
-                (example,),
-                buf,
-                input_names=["x"],
-                dynamic_axes={"x": {0: "b", 2: "h", 3: "w"}},
-                opset_version=17,
-                dynamo=False,
-            )
         opts = ort.SessionOptions()
         opts.intra_op_num_threads = int(threads or torch.get_num_threads())
         opts.inter_op_num_threads = 1
@@ -47,20 +56,80 @@ class OnnxModel:
         # 102-107 ms passive (test set seed 303, 1 torch thread; 1 ORT thread: 117-147 ms)
         opts.add_session_config_entry("session.intra_op.allow_spinning", "0")
         opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
-        self.session = ort.InferenceSession(
-            buf.getvalue(), opts, providers=["CPUExecutionProvider"]
-        )
+        self.session = ort.InferenceSession(model, opts, providers=["CPUExecutionProvider"])
 
     def run(self, x: torch.Tensor) -> list[torch.Tensor]:
         feed = np.ascontiguousarray(x.detach().cpu().numpy(), dtype=np.float32)
         return [torch.from_numpy(o) for o in self.session.run(None, {"x": feed})]
 
 
-class OnnxRefiner:
-    """Callable like the torch refiner: float32 [B, 3, H, W] (0..255 BGR) → logits [B, 1, H, W]."""
+REFINER_EXAMPLE = (1, 3, 96, 128)
 
-    def __init__(self, net: nn.Module, threads: int | None = None) -> None:
-        self.model = OnnxModel(net, torch.zeros(1, 3, 96, 128), threads)
+
+def state_digest(net: nn.Module) -> str:
+    """sha256 of a module's weights as loaded (float32): ties an int8 export to its weights."""
+    h = hashlib.sha256()
+    for k, v in net.state_dict().items():
+        h.update(k.encode())
+        h.update(np.ascontiguousarray(v.detach().float().cpu().numpy()).tobytes())
+    return h.hexdigest()
+
+
+def quantize_refiner(net: nn.Module, crops: np.ndarray) -> bytes:
+    """The refiner as an int8 ONNX model (QDQ, weights per channel), its activations' ranges
+    calibrated on ``crops`` (uint8 [N, H, W, 3] BGR, training-like crops along seams and lines).
+
+    Why: int8 convolutions on this CPU (AVX-512 VNNI) run the refiner in about half the time of
+    float32, and the refiner is most of the per-image time. Static (calibrated) quantization,
+    because dynamic quantization of convolutions measured only ~20 % faster.
+    """
+    from onnxruntime.quantization import (
+        CalibrationDataReader,
+        QuantFormat,
+        QuantType,
+        quantize_static,
+    )
+
+    class _Crops(CalibrationDataReader):
+        def __init__(self) -> None:
+            self.it = iter(crops)
+
+        def get_next(self) -> dict[str, np.ndarray] | None:
+            c = next(self.it, None)
+            if c is None:
+                return None
+            return {"x": np.ascontiguousarray(c.transpose(2, 0, 1)[None], dtype=np.float32)}
+
+    with tempfile.TemporaryDirectory() as tmp:
+        src, dst = Path(tmp) / "refiner.onnx", Path(tmp) / "refiner_int8.onnx"
+        src.write_bytes(onnx_bytes(net, torch.zeros(REFINER_EXAMPLE)))
+        root, level = logging.getLogger(), logging.getLogger().level
+        root.setLevel(logging.ERROR)  # its advice to pre-process the model, on every call
+        try:
+            quantize_static(
+                src,
+                dst,
+                _Crops(),
+                quant_format=QuantFormat.QDQ,
+                per_channel=True,
+                activation_type=QuantType.QUInt8,
+                weight_type=QuantType.QInt8,
+            )
+        finally:
+            root.setLevel(level)
+        return dst.read_bytes()
+
+
+class OnnxRefiner:
+    """Callable like the torch refiner: float32 [B, 3, H, W] (0..255 BGR) → logits [B, 1, H, W].
+    ``int8``: a quantized export of the same weights (quantize_refiner) to run instead."""
+
+    def __init__(
+        self, net: nn.Module, threads: int | None = None, int8: bytes | None = None
+    ) -> None:
+        model = int8 if int8 is not None else onnx_bytes(net, torch.zeros(REFINER_EXAMPLE))
+        self.model = OnnxModel(model, threads)
+        self.int8 = int8 is not None
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         return self.model.run(x)[0]
@@ -73,7 +142,7 @@ class OnnxBackbone:
         example = torch.zeros(1, 3, 192, 256)
         with torch.no_grad():
             self.keys = list(backbone.eval()(example).keys())
-        self.model = OnnxModel(backbone, example, threads)
+        self.model = OnnxModel(onnx_bytes(backbone, example), threads)
 
     def __call__(self, x: torch.Tensor) -> OrderedDict[str, torch.Tensor]:
         return OrderedDict(zip(self.keys, self.model.run(x), strict=True))

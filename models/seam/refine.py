@@ -431,6 +431,9 @@ def line_axes(image: np.ndarray, *, min_length: float = 60.0, max_lines: int = 2
 
 
 NO_SEAM_HINT_P = 0.6
+# training crops' scales (image px per crop px), log-uniform; inference's last pass looks at 0.8
+# and 0.65 (inference.refine_scales), its earlier passes at 1
+TRAIN_SCALE_RANGE = (0.55, 1.1)
 NO_SEAM_LINE_P = 0.8
 
 
@@ -442,7 +445,7 @@ def training_crop(
     lines: list[Axis] | None = None,
     line_p: float = 0.0,
     hints: list[Axis] | None = None,
-    scale_range: tuple[float, float] = (0.55, 1.1),
+    scale_range: tuple[float, float] = TRAIN_SCALE_RANGE,
 ) -> tuple[np.ndarray, np.ndarray]:
     """One (crop uint8[H, L, 3], target float32[H, L]) pair around a jittered seam axis.
 

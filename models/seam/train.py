@@ -52,6 +52,7 @@ from models.seam.checkpoint import (
 from models.seam.data import SeamDataset, load_dataset, load_datasets
 from models.seam.infer import INFERENCE_DEFAULTS, SeamSegmenter, detector_input, resolve_device
 from models.seam.refine import (
+    TRAIN_SCALE_RANGE,
     Axis,
     RefinerConfig,
     RefinerNet,
@@ -94,7 +95,7 @@ class TrainConfig(Config):
     # s log-uniform in this range: it covers the rough mask's scale error and the zoomed views
     # of inference's last pass (inference.refine_scales 0.8 and 0.65). Stages 1-5 of the
     # shipped model were trained at 0.75-1.35 (their configs say so), stage 6 at this default
-    refiner_scale_range: tuple[float, float] = (0.55, 1.1)
+    refiner_scale_range: tuple[float, float] = TRAIN_SCALE_RANGE
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
     # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
     # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
@@ -197,8 +198,8 @@ def refiner_batch(
     rng: np.random.Generator,
     aug: AugmentConfig,
     cfg: RefinerConfig,
-    line_p: float = 0.0,
-    scale_range: tuple[float, float] = (0.55, 1.1),
+    line_p: float,
+    scale_range: tuple[float, float],
 ) -> tuple[torch.Tensor, torch.Tensor]:
     crops, targets = [], []
     while len(crops) < n:
@@ -611,10 +612,33 @@ class Trainer:
         result: dict[str, Any] = {}
         if self.rank == 0:
             save_checkpoint(self.out / "model.pt", self._payload(shipping=True))
+            self._add_int8_refiner()
             plot_losses(self.out / "log.csv", self.out / "loss_curve.png")
             result = self.validate()
         _dist_barrier(self.world)
         return result
+
+    def _add_int8_refiner(self, n: int = 96) -> None:
+        """model.pt gets an int8 refiner for ONNX Runtime, calibrated on crops of this run's
+        training images (drawn as training draws them); skipped without onnxruntime."""
+        try:
+            import onnxruntime  # noqa: F401
+        except ImportError:
+            return
+        from models.seam.export import add_int8_refiner
+
+        x, _ = refiner_batch(
+            self.cache,
+            n,
+            self.cfg.crops_per_image,
+            np.random.default_rng(self.cfg.seed),
+            self.aug,
+            self.refiner_cfg,
+            self.cfg.refiner_line_p,
+            self.cfg.refiner_scale_range,
+        )
+        crops = x.permute(0, 2, 3, 1).clamp(0, 255).round().to(torch.uint8).numpy()
+        add_int8_refiner(self.out / "model.pt", crops)
 
     def validate(self) -> dict[str, Any]:
         from models.seam.evaluate import evaluate_segmenter

@@ -225,6 +225,7 @@ def main(argv: list[str] | None = None) -> int:
         _stage(run4, sets, CONFIG_STAGE4, args.stage4_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE4.relative_to(REPO)), "run": run4})
         run = run4
+    alts: list[Path] = []
     if args.stage5_minutes > 0:
         alts = [
             make_set(root / f"alt{k}", args.alt_n, sd, alt=True)
@@ -239,9 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     stage6_sets: list[Path] = []
     if args.stage6_minutes > 0:
         stage6_sets = [data.get("train2", data["train"])]
-        stage6_sets += [data[k] for k in ("hard",) if k in data]
-        if args.stage5_minutes > 0:
-            stage6_sets.append(root / "alt0")
+        stage6_sets += ([data["hard"]] if "hard" in data else []) + alts[:1]
         run6 = args.out / "run6"
         _stage(run6, stage6_sets, CONFIG_STAGE6, args.stage6_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE6.relative_to(REPO)), "run": run6})

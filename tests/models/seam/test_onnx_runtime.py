@@ -3,6 +3,8 @@ picks its runtime as configured."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import cv2
 import numpy as np
 import pytest
@@ -130,3 +132,48 @@ def test_threads_go_to_onnx_runtime_and_its_pool_does_not_spin() -> None:
         assert torch.get_num_threads() == 2
     finally:
         torch.set_num_threads(before)
+
+
+def _crops(n: int = 24) -> np.ndarray:
+    rng = np.random.default_rng(1)
+    crops = rng.integers(60, 200, (n, 96, 128, 3), dtype=np.uint8)
+    crops[:, 40:56] = 240  # a bright strip across, like a seam along the crop
+    return crops
+
+
+def test_int8_refiner_follows_float32() -> None:
+    """The int8 export, calibrated on crops, gives the float32 refiner's masks on them."""
+    from models.seam.onnx_runtime import OnnxRefiner, quantize_refiner
+
+    net = _refiner()
+    crops = _crops()
+    int8 = OnnxRefiner(net, threads=1, int8=quantize_refiner(net, crops))
+    assert int8.int8
+    x = torch.from_numpy(crops[:8].transpose(0, 3, 1, 2).astype(np.float32))
+    with torch.no_grad():
+        want = net(x)
+    got = int8(x)
+    assert got.shape == want.shape
+    assert float(((got > 0) == (want > 0)).float().mean()) > 0.97
+    assert float(torch.corrcoef(torch.stack([got.flatten(), want.flatten()]))[0, 1]) > 0.98
+
+
+def test_a_stored_int8_refiner_runs_only_with_its_own_weights(
+    tiny_run: Path, tmp_path: Path
+) -> None:
+    from models.seam.export import add_int8_refiner
+
+    weights = add_int8_refiner(tiny_run / "model.pt", _crops(8), tmp_path / "int8.pt")
+    seg = SeamSegmenter.load(weights)
+    assert seg.refiner_runner().int8  # read back with weights_only=True
+    off = SeamSegmenter.load(weights)
+    off.inference["refiner_int8"] = False
+    assert not off.refiner_runner().int8
+    changed = SeamSegmenter.load(weights)
+    with torch.no_grad():
+        next(changed.refiner.parameters()).add_(0.1)
+    assert not changed.refiner_runner().int8  # it was made from other weights: float32
+    from models.seam.export import export_weights
+
+    plain = export_weights(tiny_run / "checkpoint.pt", tmp_path / "plain.pt")
+    assert not SeamSegmenter.load(plain).refiner_runner().int8  # none stored: float32

@@ -32,6 +32,7 @@ def test_run_writes_everything(tiny_run: Path) -> None:
     )
     seg = SeamSegmenter.load(tiny_run / "model.pt")
     assert seg.inference["detector_max_side"] == 160
+    assert seg.refiner_runner().int8  # model.pt carries an int8 refiner made from its weights
 
 
 def test_resume_continues_steps(tiny_run: Path, strip_set: Path, tmp_path: Path) -> None:
