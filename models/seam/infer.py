@@ -64,6 +64,13 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     # refine_flips: 1 = off, 2 = the crop mirrored across the seam too, 3 = and along it
     "refine_flips": 1,
     "refine_scales": [0.8, 0.65],
+    # the first pass (along the detector's rough axis) zoomed the same way. 0.8 instead of 1 with
+    # the stage-6 refiner (trained at 0.55-1.1): the same AP on tuning 404, validation, bench,
+    # alt 31 and 41; camera variants (bench_segment_camera) white-balance cast and monochrome
+    # AP50 0.96 -> 0.98 (a low-contrast seam the first pass lost at 1); fresh 200 (seed 9090)
+    # AP50 0.990 -> 1.000, AP75 0.949 -> 0.968, AP90 0.790 -> 0.805, 1 of 33 negatives flagged
+    # (0 before); ~+10 ms an image
+    "first_pass_scale": 0.8,
     # keep only the refined mask's seam: its largest blob, the blobs along its line, and blobs
     # this near those (refine.seam_pieces); None: every blob. 50 px, measured with the stage-5
     # model: test set (seed 303) AP75 0.919 -> 0.939, AP90 0.696 -> 0.733; the same on the
@@ -71,10 +78,10 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "max_gap_px": 50.0,
     # "auto": the refiner through ONNX Runtime on the CPU when it is installed (faster), else
     # torch; "torch" or "onnx" to force one
+    "runtime": "auto",
     # ONNX Runtime runs the checkpoint's int8 refiner when it has one (export --int8-data);
     # False: float32 (see the manifest for what int8 costs in AP and saves in time)
     "refiner_int8": True,
-    "runtime": "auto",  # later passes' crops span the whole axis line, not mask + margin
     "nms_iou": 0.5,
     # try the box's diagonals / long side too when the rough mask is not a clear strip
     "axis_search": True,
@@ -82,6 +89,13 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     # refined score = refiner's mean probability over the mask x min(1, length / this)
     "full_length_px": 300.0,
 }
+
+
+def _first_scale(value: Any) -> float:
+    """``inference.first_pass_scale``: one zoom factor in [0.5, 1.5]."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and 0.5 <= value <= 1.5:
+        return float(value)
+    raise InputError(f"inference.first_pass_scale: expected a number in [0.5, 1.5], got {value!r}")
 
 
 def _scales(value: Any) -> tuple[float, ...]:
@@ -168,7 +182,9 @@ class SeamSegmenter:
         self.refiner = refiner.to(self.device).eval() if refiner is not None else None
         self.refiner_cfg = refiner_cfg
         self.inference = {**INFERENCE_DEFAULTS, **(inference or {})}
-        _scales(self.inference["refine_scales"])  # a bad setting fails at load, not mid-run
+        # a bad setting fails at load, not mid-run
+        _scales(self.inference["refine_scales"])
+        _first_scale(self.inference["first_pass_scale"])
         # the checkpoint's int8 export of the refiner: {"onnx": uint8 tensor, "of": digest}
         self.refiner_int8 = refiner_int8
         self._runner: Callable[[torch.Tensor], torch.Tensor] | None = None
@@ -344,6 +360,7 @@ class SeamSegmenter:
                     full_line_passes=bool(inf["full_line_passes"]),
                     last_pass_flips=int(inf.get("refine_flips", 1)),
                     last_pass_scales=_scales(inf["refine_scales"]),
+                    first_pass_scale=_first_scale(inf["first_pass_scale"]),
                     max_gap_px=None if inf["max_gap_px"] is None else float(inf["max_gap_px"]),
                 )
                 if not mask.any():

@@ -344,6 +344,7 @@ def refine_mask(
     full_line_passes: bool = True,
     last_pass_flips: int = 1,
     last_pass_scales: tuple[float, ...] = (1.0,),
+    first_pass_scale: float = 1.0,
     max_gap_px: float | None = None,
 ) -> tuple[np.ndarray, float]:
     """Refined bool[H, W] mask and its mean probability; empty mask if the refiner sees no seam.
@@ -357,14 +358,16 @@ def refine_mask(
     with ``full_line_passes`` their crops span that axis across the whole image too, so a seam
     the first (tilted) crop cut short is found whole. ``last_pass_flips``: test-time mirroring
     of the last pass (see ``run_frame``). ``last_pass_scales``: the last pass runs once per
-    scale, its crop's along and across steps times it (0.7: zoomed in), and averages the maps.
-    ``max_gap_px``: only the seam's pieces are kept (``seam_pieces``).
+    scale, its crop's along and across steps times it (0.7: zoomed in), and averages the maps;
+    ``first_pass_scale`` does that for the first pass. ``max_gap_px``: only the seam's pieces are kept (``seam_pieces``).
     """
     h, w = image.shape[:2]
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
     best_prob, best_mass = None, 0.0
+    first_cfg = replace(cfg, along_step=cfg.along_step * first_pass_scale)
     for axis in first:
-        prob_img = run_frame(net, image, frame_for_axis(axis, w, h, cfg, full_line=True), device)
+        frame = frame_for_axis(axis, w, h, first_cfg, first_pass_scale, full_line=True)
+        prob_img = run_frame(net, image, frame, device)
         mass = float(prob_img[prob_img > cfg.threshold].sum())
         if mass > best_mass:
             best_prob, best_mass = prob_img, mass

@@ -259,3 +259,35 @@ def test_a_bad_refine_scales_setting_fails_at_load() -> None:
     det = build_segmenter(architecture="mobilenet_v3_fpn_cpu")
     with pytest.raises(InputError, match=r"inference\.refine_scales"):
         SeamSegmenter(det, None, RefinerConfig(), {"refine_scales": [3.0]})
+
+
+def test_zoomed_first_pass_maps_back_onto_the_strip() -> None:
+    """``first_pass_scale`` 0.8: the first pass's crop has 1/0.8 the columns and its map still
+    lies on the strip."""
+    from models.seam.refine import refine_mask
+
+    seen: list[int] = []
+
+    def bright(x: torch.Tensor) -> torch.Tensor:
+        seen.append(int(x.shape[-1]))
+        return (x.mean(1, keepdim=True) - 127.5) / 4.0
+
+    strip = _strip(30.0, width=12)
+    image = np.repeat(strip[..., None] * 255, 3, axis=2).astype(np.uint8)
+    plain, _ = refine_mask(bright, image, strip > 0, RefinerConfig(), passes=1)
+    zoomed, _ = refine_mask(
+        bright, image, strip > 0, RefinerConfig(), passes=1, first_pass_scale=0.8
+    )
+    assert len(seen) == 2 and abs(0.8 * seen[1] - seen[0]) <= 8
+    assert mask_iou(zoomed, strip > 0) > 0.9 and mask_iou(zoomed, plain) > 0.95
+
+
+@pytest.mark.parametrize("value", [0.2, 2.0, "0.8", None, [0.8], True])
+def test_a_bad_first_pass_scale_fails_at_load(value: object) -> None:
+    from app.errors import InputError
+    from models.seam.build import build_segmenter
+    from models.seam.infer import SeamSegmenter
+
+    det = build_segmenter(architecture="mobilenet_v3_fpn_cpu")
+    with pytest.raises(InputError, match=r"inference\.first_pass_scale"):
+        SeamSegmenter(det, None, RefinerConfig(), {"first_pass_scale": value})
