@@ -17,6 +17,7 @@ import numpy as np
 
 import models.seam  # noqa: F401  (OMP_WAIT_POLICY before torch)
 from app.errors import InputError
+from models.seam.refine import RefinerConfig
 
 
 def export_weights(
@@ -37,12 +38,14 @@ def export_weights(
     return save_checkpoint(out, payload)
 
 
-def calibration_crops(data: list[Path], n: int = 96, seed: int = 0, cfg: Any = None) -> np.ndarray:
+def calibration_crops(
+    data: list[Path], n: int = 96, seed: int = 0, cfg: RefinerConfig | None = None
+) -> np.ndarray:
     """``n`` refiner crops (uint8 [n, H, L, 3]) drawn as training draws them (along seams and
     along the images' own straight edges) from the images of ``data`` (labelled sets)."""
     from app.io_utils import read_image
     from models.seam.data import load_datasets
-    from models.seam.refine import RefinerConfig, line_axes, training_crop
+    from models.seam.refine import line_axes, training_crop
 
     samples = load_datasets(data).samples
     rng = np.random.default_rng(seed)
@@ -91,7 +94,10 @@ def main(argv: list[str] | None = None) -> int:
     try:
         out = export_weights(args.checkpoint, args.out)
         if args.int8_data:
-            add_int8_refiner(out, calibration_crops(args.int8_data))
+            from models.seam.infer import SeamSegmenter
+
+            cfg = SeamSegmenter.load(out).refiner_cfg  # crops of the size this refiner sees
+            add_int8_refiner(out, calibration_crops(args.int8_data, cfg=cfg))
         print(out)
     except InputError as exc:
         print(f"export: error: {exc}", file=sys.stderr)

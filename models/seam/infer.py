@@ -48,7 +48,7 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "max_refine": 1,  # refine the best rough detection only: same AP on the tuning set, -45 % time
     "refine": True,
     "refine_passes": 2,
-    "full_line_passes": True,
+    "full_line_passes": True,  # later passes' crops span the whole axis line, not mask + margin
     # The last pass looks at its crop zoomed in (along_step and across_step times each scale)
     # and averages the maps: finer edges across the strip. With the stage-5 refiner (trained at
     # scales 0.75-1.35), mean AP90 / AP75 over six sets (ours: test 303, tuning 404, validation

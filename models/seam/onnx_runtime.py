@@ -6,7 +6,9 @@ them 2-3x faster than eager PyTorch on this machine's two cores (one thread, CPU
 refiner ~45 % less per image, backbone 28 → 10 ms). The RPN and RoI heads stay in torch
 (dynamic box counts; little time). Each model is exported in memory from the loaded torch
 weights, so any checkpoint (shipped or fine-tuned) gets it; the outputs match torch's to float
-precision (tests/models/seam/test_onnx_runtime.py).
+precision (tests/models/seam/test_onnx_runtime.py). A checkpoint may also carry an int8 export
+of its refiner (``quantize_refiner``, tied to its weights by ``state_digest``), which runs
+instead: about 20 % less time an image at the same AP (models/weights/seam.json).
 """
 
 from __future__ import annotations
