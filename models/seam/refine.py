@@ -359,7 +359,8 @@ def refine_mask(
     the first (tilted) crop cut short is found whole. ``last_pass_flips``: test-time mirroring
     of the last pass (see ``run_frame``). ``last_pass_scales``: the last pass runs once per
     scale, its crop's along and across steps times it (0.7: zoomed in), and averages the maps;
-    ``first_pass_scale`` does that for the first pass. ``max_gap_px``: only the seam's pieces are kept (``seam_pieces``).
+    ``first_pass_scale`` zooms the first pass's crop the same way. ``max_gap_px``: only the
+    seam's pieces are kept (``seam_pieces``).
     """
     h, w = image.shape[:2]
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
@@ -434,8 +435,8 @@ def line_axes(image: np.ndarray, *, min_length: float = 60.0, max_lines: int = 2
 
 
 NO_SEAM_HINT_P = 0.6
-# training crops' scales (image px per crop px), log-uniform; inference's last pass looks at 0.8
-# and 0.65 (inference.refine_scales), its earlier passes at 1
+# training crops' scales (image px per crop px), log-uniform; inference's first pass looks at
+# 0.8 (inference.first_pass_scale), its last at 0.8 and 0.65 (inference.refine_scales)
 TRAIN_SCALE_RANGE = (0.55, 1.1)
 NO_SEAM_LINE_P = 0.8
 

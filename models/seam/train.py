@@ -92,8 +92,8 @@ class TrainConfig(Config):
     # refiner learns to reject exactly the false seams the detector proposes; 0 = never
     mine_minutes: float = Field(15.0, ge=0.0)
     # the refiner's crops are sampled at along_step x s image px per column (and s px per row),
-    # s log-uniform in this range: it covers the rough mask's scale error and the zoomed views
-    # of inference's last pass (inference.refine_scales 0.8 and 0.65). Stages 1-5 of the
+    # s log-uniform in this range: it covers the rough mask's scale error and inference's zoomed
+    # views (first_pass_scale 0.8, refine_scales 0.8 and 0.65). Stages 1-5 of the
     # shipped model were trained at 0.75-1.35 (their configs say so), stage 6 at this default
     refiner_scale_range: tuple[float, float] = TRAIN_SCALE_RANGE
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
