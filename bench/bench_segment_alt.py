@@ -46,8 +46,11 @@ def _iou(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.logical_and(a, b).sum() / union) if union else 0.0
 
 
-def _breakdown(rec: _Recording, ds: Any, images: dict[int, dict[str, Any]]) -> dict[str, Any]:
-    """Per foil and per width band: seams, found (IoU >= 0.5), mean IoU, negatives flagged."""
+def _breakdown(
+    rec: _Recording, ds: Any, images: dict[int, dict[str, Any]], look_key: str | None = None
+) -> dict[str, Any]:
+    """Per foil and per width band (and per flash look, the images' ``look_key`` field): seams,
+    found (IoU >= 0.5), mean IoU, negatives flagged."""
     from app.io_utils import read_image
 
     groups: dict[str, dict[str, list[float]]] = {}
@@ -64,7 +67,10 @@ def _breakdown(rec: _Recording, ds: Any, images: dict[int, dict[str, Any]]) -> d
         band = (
             "negative" if not len(gts) else ("w<3mm" if w < 3 else "w3-4mm" if w < 4 else "w>=4mm")
         )
-        for key in (f"foil:{info['colour']}", f"width:{band}"):
+        keys = [f"foil:{info['colour']}", f"width:{band}"]
+        if look_key is not None and len(gts):
+            keys.append(f"look:{info[look_key]}")
+        for key in keys:
             g = groups.setdefault(key, {"iou": [], "flagged": []})
             if len(gts):
                 g["iou"].append(best)

@@ -19,6 +19,7 @@ BENCHMARKS: dict[str, str] = {
     "segment": "bench.bench_segment",
     "segment_alt": "bench.bench_segment_alt",
     "segment_camera": "bench.bench_segment_camera",
+    "segment_heldout": "bench.bench_segment_heldout",
     "robot": "bench.bench_robot",
     "station": "bench.bench_station",
     "calibration": "bench.bench_calibration",

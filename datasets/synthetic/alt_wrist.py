@@ -13,7 +13,8 @@ lower here. The scene is drawn directly in the image plane (orthographic, top-do
 * the weld flash along the miter: a rounded bead 2-5 mm wide, its width and centre varying
   smoothly (waviness up to 0.4 mm, wavelengths 10-60 mm), sometimes a short break, a few blobs,
   a squeeze-out widening at the outer corner; lit with a diffuse + glossy term and a soft shadow
-  on the foil beside it;
+  on the foil beside it (``styles`` adds two other looks for training: a flat strip of one
+  colour, and a strip brightest along its middle);
 * about 15 % cleaned negatives: no flash, a faint straight weld line and sometimes the straight
   edges of a knife-trace band;
 * a brightness gradient, vignetting, slight defocus, sensor noise; JPEG 70-95 for most images.
@@ -86,9 +87,39 @@ def _foil(rng: np.random.Generator, name: str, along: Any, across: Any, bar_b: A
     return base * (1 - dark + 0.02 * _smooth_noise(rng, 0.7, shape))[..., None]
 
 
-def alt_sample(seed: int, index: int) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """Image ``index`` of set ``seed``: (BGR uint8 HxWx3, bool mask HxW, per-image record)."""
+FLASH_STYLES = ("bead", "flat", "ridge")
+
+
+def _style_colour(rng: np.random.Generator, foil: str) -> np.ndarray:
+    """Flash colour for the ``flat`` and ``ridge`` styles: the white, cream or grey core, or the
+    foil's own colour a little lighter or darker."""
+    pick = int(rng.integers(4))
+    if pick == 0:
+        return np.array([0.95, 0.94, 0.90]) * rng.uniform(0.85, 1.05)
+    if pick == 1:
+        cream_or_grey = ((0.90, 0.86, 0.72), (0.70, 0.71, 0.70))[int(rng.integers(2))]
+        return np.array(cream_or_grey) * rng.uniform(0.9, 1.05)
+    gain = rng.uniform(1.1, 1.5) if pick == 2 else rng.uniform(0.6, 0.88)
+    return np.clip(np.array(FOILS[foil]) * gain, 0.03, 1.0)
+
+
+def alt_sample(
+    seed: int, index: int, styles: tuple[str, ...] = ("bead",)
+) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
+    """Image ``index`` of set ``seed``: (BGR uint8 HxWx3, bool mask HxW, per-image record).
+
+    ``styles``: the flash's looks to draw from, one per image: ``bead`` a rounded, glossy bead
+    lit by the key light (the default, and the only look of the bench sets); ``flat`` a strip of
+    one colour with a faint texture, crisp or soft edges and sometimes a shadow; ``ridge`` a strip
+    brightest along its middle. Why: a model trained on one shading model reads the others as
+    something else (a flat white strip on a dark foil looks like a knife trace to it)."""
+    for st in styles:
+        if st not in FLASH_STYLES:
+            raise InputError(f"styles: expected some of {FLASH_STYLES}, got {st!r}")
     rng = np.random.default_rng([seed, index, 0xA17])
+    # the style's draws come from their own stream, so a bead-only set is the same as before
+    srng = np.random.default_rng([seed, index, 0x57E])
+    style = styles[int(srng.integers(len(styles)))]
     s = rng.uniform(3.2, 4.8)  # px per mm
     W = rng.uniform(55, 100)  # profile width, mm
     L = W * np.sqrt(2)  # miter length, outer to inner corner
@@ -169,10 +200,24 @@ def alt_sample(seed: int, index: int) -> tuple[np.ndarray, np.ndarray, dict[str,
             core = np.array(FOILS[foil]) * rng.uniform(0.97, 1.08) + rng.uniform(-0.03, 0.03, 3)
         tex = 1 + 0.05 * _smooth_noise(rng, 1.2, a.shape)
         flash = core * (0.7 + 0.35 * diffuse * tex)[..., None] + spec[..., None]
+        shadow_k = rng.uniform(0.08, 0.3)
+        if style != "bead":
+            colour = _style_colour(srng, foil)
+            tex = 1 + srng.uniform(0.0, 0.05) * _smooth_noise(srng, srng.uniform(0.7, 2.0), a.shape)
+            if style == "flat":
+                across_k = 1 + srng.uniform(-0.12, 0.12) * r  # a faint tilt of the light
+            else:
+                across_k = 0.75 + srng.uniform(0.2, 0.45) * (1 - r**2) ** srng.uniform(1, 3)
+            flash = colour * (across_k * tex)[..., None]
+            if srng.random() < 0.5:  # soft edges: the coverage blurred over a pixel or two
+                cov_img = cv2.GaussianBlur(cov.astype(np.float32), (0, 0), srng.uniform(0.7, 1.8))
+            else:
+                cov_img = cov
+            shadow_k = srng.uniform(0.0, 0.3) * float(srng.random() < 0.5)
         # soft shadow cast on the foil on the side away from the light
         side = -np.sign(lx) if lx != 0 else 1.0
         out_d = side * d - np.where(side > 0, hr, hl)
-        shade *= 1 - rng.uniform(0.08, 0.3) * np.exp(-np.clip(out_d, 0, None) / 0.5) * (out_d > 0)
+        shade *= 1 - shadow_k * np.exp(-np.clip(out_d, 0, None) / 0.5) * (out_d > 0)
     mask = cov >= 0.5
 
     # --- table beyond the profile, with the profile's soft shadow
@@ -191,7 +236,8 @@ def alt_sample(seed: int, index: int) -> tuple[np.ndarray, np.ndarray, dict[str,
     table = table * (1 - rng.uniform(0.2, 0.5) * cast)[..., None]
     img = img * shade[..., None]
     if not negative:
-        img = img * (1 - cov[..., None]) + flash * cov[..., None]
+        c = cov if style == "bead" else cov_img
+        img = img * (1 - c[..., None]) + flash * c[..., None]
     img = img * inside[..., None] + table * (1 - inside[..., None])
 
     # --- camera: gradient, vignetting, defocus, noise
@@ -215,6 +261,7 @@ def alt_sample(seed: int, index: int) -> tuple[np.ndarray, np.ndarray, dict[str,
         "mm_per_px": 1.0 / s,
         "flash_width_mm": 2 * half_mm,
         "knife_trace": knife,
+        "flash_style": style,
         "jpeg_quality": int(rng.integers(70, 96)) if rng.random() < JPEG_FRACTION else None,
         "centerline_px": uv[ok].tolist(),
     }
@@ -228,9 +275,11 @@ def _rle(mask: np.ndarray) -> dict[str, Any]:
     return {"size": [int(v) for v in rle["size"]], "counts": rle["counts"].decode("ascii")}
 
 
-def write_alt_wrist_set(out: str | os.PathLike[str], n: int, seed: int) -> Path:
+def write_alt_wrist_set(
+    out: str | os.PathLike[str], n: int, seed: int, styles: tuple[str, ...] = ("bead",)
+) -> Path:
     """Write ``n`` alt-renderer close-ups as a COCO set under ``out``; returns the annotations
-    file's path. Image k depends only on (seed, k)."""
+    file's path. Image k depends only on (seed, k, styles); see ``alt_sample`` for ``styles``."""
     from pycocotools import mask as mask_utils
 
     if n <= 0:
@@ -241,7 +290,7 @@ def write_alt_wrist_set(out: str | os.PathLike[str], n: int, seed: int) -> Path:
     images: list[dict[str, Any]] = []
     annotations: list[dict[str, Any]] = []
     for k in range(n):
-        bgr, mask, rec = alt_sample(seed, k)
+        bgr, mask, rec = alt_sample(seed, k, styles)
         q = rec["jpeg_quality"]
         name = f"{k:06d}.jpg" if q else f"{k:06d}.png"
         params = [cv2.IMWRITE_JPEG_QUALITY, q] if q else [cv2.IMWRITE_PNG_COMPRESSION, 3]
@@ -255,7 +304,10 @@ def write_alt_wrist_set(out: str | os.PathLike[str], n: int, seed: int) -> Path:
                 "file_name": name,
                 "width": WIDTH,
                 "height": HEIGHT,
-                **{key: rec[key] for key in ("mm_per_px", "negative", "colour", "knife_trace")},
+                **{
+                    key: rec[key]
+                    for key in ("mm_per_px", "negative", "colour", "knife_trace", "flash_style")
+                },
                 "flash_width_mm": rec["flash_width_mm"],
                 "jpeg_quality": q,
                 "seam_line_px": rec["centerline_px"],
@@ -283,6 +335,7 @@ def write_alt_wrist_set(out: str | os.PathLike[str], n: int, seed: int) -> Path:
             "description": "independent alt wrist renderer",
             "seed": seed,
             "generator": "datasets.synthetic.alt_wrist",
+            "flash_styles": list(styles),
         },
         "images": images,
         "annotations": annotations,

@@ -79,3 +79,36 @@ def test_seeded_and_checked() -> None:
     assert not np.array_equal(a, alt_sample(9, 3)[0])
     with pytest.raises(InputError, match="n: expected a positive count"):
         write_alt_wrist_set("/nonexistent/never", n=0, seed=1)
+
+
+def test_flash_styles_change_the_look_not_the_geometry() -> None:
+    k = _first(4, negative=False)
+    _, _, rec = alt_sample(4, k)
+    assert rec["flash_style"] == "bead"
+    looks = {}
+    for j in range(40):  # the style is drawn per image: find a flat and a ridge one
+        img, m, r = alt_sample(4, j, ("bead", "flat", "ridge"))
+        if not r["negative"]:
+            looks.setdefault(r["flash_style"], (j, img, m))
+    assert set(looks) == {"bead", "flat", "ridge"}
+    for style, (j, img, m) in looks.items():
+        plain, plain_mask, _ = alt_sample(4, j)
+        assert np.array_equal(m, plain_mask)  # the same flash, the same truth
+        assert np.array_equal(img, plain) == (style == "bead")
+    # a flat strip is one colour across: far less spread inside it than a lit, glossy bead
+    j, flat, m = looks["flat"]
+    inner = cv2.erode(m.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    bead_j = alt_sample(4, j)[0]
+    assert flat[inner].astype(float).std(0).mean() < bead_j[inner].astype(float).std(0).mean()
+
+
+def test_unknown_flash_style_is_an_input_error() -> None:
+    with pytest.raises(InputError, match="styles: expected some of"):
+        alt_sample(1, 0, ("bead", "glitter"))
+
+
+def test_styled_set_records_each_images_look(tmp_path: Path) -> None:
+    write_alt_wrist_set(tmp_path, n=4, seed=6, styles=("flat",))
+    coco = json.loads((tmp_path / "annotations.json").read_text())
+    assert coco["info"]["flash_styles"] == ["flat"]
+    assert {im["flash_style"] for im in coco["images"]} == {"flat"}
