@@ -101,9 +101,26 @@ def _breakdown(
     return {"groups": table, "worst": per_image[:10]}
 
 
-def main(out_dir: Path) -> dict[str, Any]:
+def scores(full: dict[str, Any], seg: Any) -> dict[str, Any]:
+    """The figures a zero-shot bench reports from ``evaluate_segmenter``'s result."""
     import torch
 
+    return {
+        "segm": full["segm"],
+        "AP50": full["segm"]["AP50"],
+        "AP75": full["segm"]["AP75"],
+        "AP90": full["segm"]["at_iou"]["0.90"],
+        "mean_iou": full["mean_iou"],
+        "matched_seams": full["matched_seams"],
+        "missed_seams": full["missed_seams"],
+        "negatives": full["negatives"],
+        "false_positive_images": full["false_positive_images"],
+        "ms_per_image": full["ms_per_image"],
+        "threads": {"onnx_runtime": seg.threads, "torch": torch.get_num_threads()},
+    }
+
+
+def main(out_dir: Path) -> dict[str, Any]:
     from app.io_utils import read_json
     from datasets.synthetic.alt_wrist import write_alt_wrist_set
     from models.seam.data import load_dataset
@@ -127,17 +144,7 @@ def main(out_dir: Path) -> dict[str, Any]:
             "seed": BENCH_SEED,
             "images": len(ds),
         },
-        "segm": full["segm"],
-        "AP50": full["segm"]["AP50"],
-        "AP75": full["segm"]["AP75"],
-        "AP90": full["segm"]["at_iou"]["0.90"],
-        "mean_iou": full["mean_iou"],
-        "matched_seams": full["matched_seams"],
-        "missed_seams": full["missed_seams"],
-        "negatives": full["negatives"],
-        "false_positive_images": full["false_positive_images"],
-        "ms_per_image": full["ms_per_image"],
-        "threads": {"onnx_runtime": seg.threads, "torch": torch.get_num_threads()},
+        **scores(full, seg),
         "breakdown": _breakdown(rec, ds, images),
         "overlays": str(ROOT / "runs" / "bench_segment_alt_eval" / "overlays"),
     }

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 import models.seam  # noqa: F401  (OMP_WAIT_POLICY before torch)
-from bench.bench_segment_alt import _breakdown, _Recording
+from bench.bench_segment_alt import _breakdown, _Recording, scores
 
 BENCH_SEED = 1
 BENCH_N = 100
@@ -23,8 +23,6 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def main(out_dir: Path) -> dict[str, Any]:
-    import torch
-
     from app.io_utils import read_json
     from bench.heldout_wrist import write_heldout_set
     from models.seam.data import load_dataset
@@ -45,17 +43,7 @@ def main(out_dir: Path) -> dict[str, Any]:
     return {
         "weights": str(DEFAULT_WEIGHTS),
         "data": {"generator": "bench.heldout_wrist", "seed": BENCH_SEED, "images": len(ds)},
-        "segm": full["segm"],
-        "AP50": full["segm"]["AP50"],
-        "AP75": full["segm"]["AP75"],
-        "AP90": full["segm"]["at_iou"]["0.90"],
-        "mean_iou": full["mean_iou"],
-        "matched_seams": full["matched_seams"],
-        "missed_seams": full["missed_seams"],
-        "negatives": full["negatives"],
-        "false_positive_images": full["false_positive_images"],
-        "ms_per_image": full["ms_per_image"],
-        "threads": {"onnx_runtime": seg.threads, "torch": torch.get_num_threads()},
+        **scores(full, seg),
         "breakdown": _breakdown(rec, ds, images, look_key="flash_look"),
         "overlays": str(ROOT / "runs" / "bench_segment_heldout_eval" / "overlays"),
     }

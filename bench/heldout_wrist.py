@@ -3,7 +3,7 @@
 Why: ``datasets.synthetic.alt_wrist`` was written as a proxy for issue 3's hidden renderer, but
 the shipped model has been trained on it since stage 5, so it no longer measures zero-shot
 generalisation. This renderer is written separately again (it imports neither ``scene``/
-``render`` nor ``alt_wrist``) from the hidden set's description only, with its own choices where
+``render`` nor ``alt_wrist``; only the COCO writing is shared, ``datasets.synthetic.coco_out``) from the hidden set's description only, with its own choices where
 the description is silent: an orthographic view of a frame corner (two foil bars meeting on the
 miter, grain along each bar, a dark table beyond), the flash a strip along the miter 2-5 mm wide
 whose centre wavers and whose width varies, drawn either as a plain strip of paint or as a lit
@@ -27,8 +27,8 @@ from typing import Any
 import cv2
 import numpy as np
 
-from app.errors import InputError
-from app.io_utils import atomic_write, write_json
+from app.io_utils import write_json
+from datasets.synthetic.coco_out import seam_annotation, set_root, write_encoded
 
 WIDTH, HEIGHT = 640, 480
 NEGATIVE_SHARE = 0.15
@@ -155,22 +155,13 @@ def heldout_sample(seed: int, index: int) -> tuple[np.ndarray, np.ndarray, dict[
 
 def write_heldout_set(out: str | os.PathLike[str], n: int, seed: int) -> Path:
     """Write ``n`` held-out close-ups as a COCO set under ``out``; returns annotations.json."""
-    from pycocotools import mask as mask_utils
-
-    if n <= 0:
-        raise InputError(f"n: expected a positive count, got {n}")
-    root = Path(out)
-    if root.exists() and not root.is_dir():
-        raise InputError(f"{root}: expected an output directory, got an existing file")
+    root = set_root(out, n)
     images: list[dict[str, Any]] = []
     annotations: list[dict[str, Any]] = []
     for k in range(n):
         bgr, mask, rec = heldout_sample(seed, k)
         name = f"{k:06d}.jpg"
-        ok, buf = cv2.imencode(".jpg", bgr, [cv2.IMWRITE_JPEG_QUALITY, rec["jpeg_quality"]])
-        if not ok:
-            raise OSError(f"{root / 'images' / name}: could not encode image")
-        atomic_write(root / "images" / name, lambda tmp, b=buf: tmp.write_bytes(b.tobytes()))
+        write_encoded(root / "images" / name, bgr, [cv2.IMWRITE_JPEG_QUALITY, rec["jpeg_quality"]])
         keys = ("mm_per_px", "negative", "colour", "flash_width_mm", "flash_look", "jpeg_quality")
         images.append(
             {"id": k + 1, "file_name": name, "width": WIDTH, "height": HEIGHT}
@@ -179,22 +170,10 @@ def write_heldout_set(out: str | os.PathLike[str], n: int, seed: int) -> Path:
         )
         if rec["negative"]:
             continue
-        enc = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
         annotations.append(
-            {
-                "id": len(annotations) + 1,
-                "image_id": k + 1,
-                "category_id": 1,
-                "segmentation": {
-                    "size": [int(v) for v in enc["size"]],
-                    "counts": enc["counts"].decode("ascii"),
-                },
-                "area": float(mask_utils.area(enc)),
-                "bbox": [float(v) for v in mask_utils.toBbox(enc)],
-                "iscrowd": 0,
-                "centerline_px": rec["centerline_px"],
-                "mm_per_px": rec["mm_per_px"],
-            }
+            seam_annotation(
+                len(annotations) + 1, k + 1, mask, rec["centerline_px"], rec["mm_per_px"]
+            )
         )
     coco = {
         "info": {"description": "held-out wrist renderer (never train on it)", "seed": seed},

@@ -37,7 +37,8 @@ import cv2
 import numpy as np
 
 from app.errors import InputError
-from app.io_utils import atomic_write, write_json
+from app.io_utils import write_json
+from datasets.synthetic.coco_out import seam_annotation, set_root, write_encoded
 
 Wave = Callable[[Any], Any]
 WIDTH, HEIGHT = 640, 480
@@ -268,25 +269,12 @@ def alt_sample(
     return bgr, mask, record
 
 
-def _rle(mask: np.ndarray) -> dict[str, Any]:
-    from pycocotools import mask as mask_utils
-
-    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    return {"size": [int(v) for v in rle["size"]], "counts": rle["counts"].decode("ascii")}
-
-
 def write_alt_wrist_set(
     out: str | os.PathLike[str], n: int, seed: int, styles: tuple[str, ...] = ("bead",)
 ) -> Path:
     """Write ``n`` alt-renderer close-ups as a COCO set under ``out``; returns the annotations
     file's path. Image k depends only on (seed, k, styles); see ``alt_sample`` for ``styles``."""
-    from pycocotools import mask as mask_utils
-
-    if n <= 0:
-        raise InputError(f"n: expected a positive count, got {n}")
-    root = Path(out)
-    if root.exists() and not root.is_dir():
-        raise InputError(f"{root}: expected an output directory, got an existing file")
+    root = set_root(out, n)
     images: list[dict[str, Any]] = []
     annotations: list[dict[str, Any]] = []
     for k in range(n):
@@ -294,10 +282,7 @@ def write_alt_wrist_set(
         q = rec["jpeg_quality"]
         name = f"{k:06d}.jpg" if q else f"{k:06d}.png"
         params = [cv2.IMWRITE_JPEG_QUALITY, q] if q else [cv2.IMWRITE_PNG_COMPRESSION, 3]
-        ok, buf = cv2.imencode(Path(name).suffix, bgr, params)
-        if not ok:
-            raise OSError(f"{root / 'images' / name}: could not encode image")
-        atomic_write(root / "images" / name, lambda tmp, b=buf: tmp.write_bytes(b.tobytes()))
+        write_encoded(root / "images" / name, bgr, params)
         images.append(
             {
                 "id": k + 1,
@@ -315,20 +300,10 @@ def write_alt_wrist_set(
         )
         if rec["negative"]:
             continue
-        rle = _rle(mask)
-        enc = dict(rle, counts=rle["counts"].encode("ascii"))
         annotations.append(
-            {
-                "id": len(annotations) + 1,
-                "image_id": k + 1,
-                "category_id": 1,
-                "segmentation": rle,
-                "area": float(mask_utils.area(enc)),
-                "bbox": [float(v) for v in mask_utils.toBbox(enc)],
-                "iscrowd": 0,
-                "centerline_px": rec["centerline_px"],
-                "mm_per_px": rec["mm_per_px"],
-            }
+            seam_annotation(
+                len(annotations) + 1, k + 1, mask, rec["centerline_px"], rec["mm_per_px"]
+            )
         )
     coco = {
         "info": {

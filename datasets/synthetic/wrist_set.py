@@ -25,9 +25,10 @@ import cv2
 import numpy as np
 
 from app.errors import InputError
-from app.io_utils import atomic_write, write_json
+from app.io_utils import write_json
 from calibration.se3 import invert, transform_points
 from datasets.synthetic.cameras import mm_per_px_at, wrist_camera, wrist_view_pose
+from datasets.synthetic.coco_out import seam_annotation, write_encoded
 from datasets.synthetic.fixed_set import check_out_dir
 from datasets.synthetic.render import Rendered, render
 from datasets.synthetic.scene import FrameScene, Light, sample_scene
@@ -36,14 +37,6 @@ NEGATIVE_FRACTION = 0.15
 PARTLY_CLEANED_FRACTION = 0.12  # positives seen after an imperfect pass: what is left is the seam
 JPEG_FRACTION = 0.6
 MIN_MASK_PX = 30  # a seam sliver smaller than this at the image border is not annotated
-
-
-def _rle(mask: np.ndarray) -> dict[str, Any]:
-    from pycocotools import mask as mask_utils
-
-    rle = mask_utils.encode(np.asfortranarray(mask.astype(np.uint8)))
-    rle["counts"] = rle["counts"].decode("ascii")
-    return dict(rle)
 
 
 def wrist_sample(
@@ -113,13 +106,6 @@ def wrist_sample(
     return scene, rendered, record
 
 
-def _write_encoded(path: Path, image: np.ndarray, params: list[int]) -> None:
-    ok, buf = cv2.imencode(path.suffix, image, params)
-    if not ok:
-        raise OSError(f"{path}: could not encode image")
-    atomic_write(path, lambda tmp: tmp.write_bytes(buf.tobytes()))
-
-
 def write_wrist_set(
     out: str | os.PathLike[str],
     n: int,
@@ -156,7 +142,7 @@ def write_wrist_set(
         q = rec["jpeg_quality"]
         name = f"{k:06d}.jpg" if q else f"{k:06d}.png"
         params = [cv2.IMWRITE_JPEG_QUALITY, q] if q else [cv2.IMWRITE_PNG_COMPRESSION, 3]
-        _write_encoded(root / "images" / name, rendered.image, params)
+        write_encoded(root / "images" / name, rendered.image, params)
         image_id = k + 1
         images.append(
             {
@@ -177,22 +163,14 @@ def write_wrist_set(
         )
         if rec["negative"]:
             continue
-        from pycocotools import mask as mask_utils
-
-        rle = _rle(rec["mask"])
-        enc = dict(rle, counts=rle["counts"].encode("ascii"))
         annotations.append(
-            {
-                "id": len(annotations) + 1,
-                "image_id": image_id,
-                "category_id": 1,
-                "segmentation": rle,
-                "area": float(mask_utils.area(enc)),
-                "bbox": [float(v) for v in mask_utils.toBbox(enc)],
-                "iscrowd": 0,
-                "centerline_px": rec["centerline_px"],
-                "mm_per_px": rec["mm_per_px"],
-            }
+            seam_annotation(
+                len(annotations) + 1,
+                image_id,
+                rec["mask"],
+                rec["centerline_px"],
+                rec["mm_per_px"],
+            )
         )
     coco = {
         "info": {
