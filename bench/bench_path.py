@@ -21,6 +21,9 @@ Masks:
   more (app.vision.seam_synth.miter_seam: a miter at 3.2-4.8 px/mm, 2-5 mm wide, its width
   varying by up to 25 % and its centre wavy by up to 0.4 mm, at 10-60 mm wavelengths; no
   blobs, breaks or squeeze-out), area-coverage masks with exact centerlines.
+- ``heldout``: ``n_heldout`` masks of the held-out wrist renderer (bench.heldout_wrist: a
+  strip along the miter whose centre wavers and width varies, cut by the profile's edges),
+  written apart from every other renderer here, with its true centerlines.
 
 Errors are distances from the truth's points over the middle 90 % of its arc length to the
 path (px): pooled mean and 95th percentile, the worst per-mask maximum, the share of masks
@@ -228,10 +231,25 @@ def alt_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
         from datasets.synthetic.alt_wrist import alt_sample
     except ImportError:
         return []
+    return _sampled_cases(alt_sample, n, seed)
+
+
+def heldout_cases(n: int, seed: int = SEED) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` masks and true centerlines of the held-out wrist renderer (bench.heldout_wrist,
+    written from the hidden set's description apart from both training renderers)."""
+    from bench.heldout_wrist import heldout_sample
+
+    return _sampled_cases(heldout_sample, n, seed)
+
+
+def _sampled_cases(
+    sample: Callable[[int, int], tuple[np.ndarray, np.ndarray, dict[str, Any]]], n: int, seed: int
+) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The first ``n`` images of a renderer's set ``seed`` that show a seam: (mask, truth)."""
     out: list[tuple[np.ndarray, np.ndarray]] = []
     k = 0
     while len(out) < n and k < 3 * n:
-        _, mask, rec = alt_sample(seed, k)
+        _, mask, rec = sample(seed, k)
         k += 1
         truth = np.asarray(rec["centerline_px"], dtype=np.float64)
         if rec["negative"] or len(truth) < 10:
@@ -279,6 +297,7 @@ def main(
     figures: int = 0,
     n_alt: int = 60,
     n_described: int = 100,
+    n_heldout: int = 60,
 ) -> dict[str, Any]:
     """Run the benchmark; returns the figures (bench.run_all writes them as JSON).
     ``figures``: PNGs of that many worst masks of each set in ``out_dir``
@@ -316,6 +335,12 @@ def main(
             described_cases(n_described), literal_every, "described", figures, out_dir
         )
         result["described"]["render_s"] = round(time.perf_counter() - t0, 1)
+    if n_heldout > 0:
+        t0 = time.perf_counter()
+        result["heldout"] = _score(
+            heldout_cases(n_heldout), literal_every, "heldout", figures, out_dir
+        )
+        result["heldout"]["render_s"] = round(time.perf_counter() - t0, 1)
     return result
 
 
