@@ -3,12 +3,13 @@
 Why: ``datasets.synthetic.alt_wrist`` was written as a proxy for issue 3's hidden renderer, but
 the shipped model has been trained on it since stage 5, so it no longer measures zero-shot
 generalisation. This renderer is written separately again (it imports neither ``scene``/
-``render`` nor ``alt_wrist``; only the COCO writing is shared, ``datasets.synthetic.coco_out``) from the hidden set's description only, with its own choices where
-the description is silent: an orthographic view of a frame corner (two foil bars meeting on the
-miter, grain along each bar, a dark table beyond), the flash a strip along the miter 2-5 mm wide
-whose centre wavers and whose width varies, drawn either as a plain strip of paint or as a lit
-rounded bead, in the PVC core's colour or the foil's own; about 15 % negatives showing only the
-weld line; defocus, a light gradient, vignetting, noise and JPEG.
+``render`` nor ``alt_wrist``; it shares only the COCO writing, ``datasets.synthetic.coco_out``),
+from the hidden set's description only, with its own choices where the description is silent:
+an orthographic view of a frame corner (two foil bars meeting on the miter, grain along each
+bar, a dark table beyond), the flash a strip along the miter 2-5 mm wide whose centre wavers and
+whose width varies, drawn either as a plain strip of paint or as a lit rounded bead, in the PVC
+core's colour or the foil's own; about 15 % negatives showing only the weld line; defocus, a
+light gradient, vignetting, noise and JPEG.
 
 **Never train on it** (nor on anything drawn from it): its figure means something only while no
 model has seen its images. ``bench.bench_segment_heldout`` scores the shipped model on it.

@@ -112,8 +112,10 @@ def alt_sample(
     ``styles``: the flash's looks to draw from, one per image: ``bead`` a rounded, glossy bead
     lit by the key light (the default, and the only look of the bench sets); ``flat`` a strip of
     one colour with a faint texture, crisp or soft edges and sometimes a shadow; ``ridge`` a strip
-    brightest along its middle. Why: a model trained on one shading model reads the others as
-    something else (a flat white strip on a dark foil looks like a knife trace to it)."""
+    brightest along its middle. Why: the stage-6 model, trained on beads, missed most plain
+    strips of paint on the held-out renderer (bench segment_heldout). No training recipe uses
+    them yet: 55 minutes on 600 styled images learnt these looks and not plain strips in general
+    (the trial of 2026-12-20 in issue 3's notes)."""
     for st in styles:
         if st not in FLASH_STYLES:
             raise InputError(f"styles: expected some of {FLASH_STYLES}, got {st!r}")
