@@ -8,6 +8,7 @@ another (other foils, lights and cameras) and on real images. All functions take
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import cv2
@@ -26,6 +27,12 @@ class AugmentConfig:
     jpeg_p: float = 0.5
     invert_p: float = 0.05
     grey_p: float = 0.15
+    # share of seam images whose flash is painted over with a random look (repaint_flash);
+    # 0 in the recipes of stages 1-6
+    repaint_p: float = 0.0
+    # share of seam images whose flash is replaced by a new, smoother strip along the same line
+    # (redraw_flash); 0 in the recipes of stages 1-6
+    redraw_p: float = 0.0
 
 
 def random_affine(
@@ -112,6 +119,167 @@ def jpeg(image: np.ndarray, rng: np.random.Generator, cfg: AugmentConfig) -> np.
     quality = int(rng.integers(35, 96))
     ok, buf = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, quality])
     return cv2.imdecode(buf, cv2.IMREAD_COLOR) if ok else image
+
+
+# repaint_flash's colour sources and cross-profiles, with their odds
+_COLOUR_MODES = ("core", "foil", "darker", "any")
+_COLOUR_P = (0.4, 0.3, 0.2, 0.1)
+_PROFILES = ("flat", "dome", "ridge", "groove")
+_PROFILE_P = (0.4, 0.3, 0.15, 0.15)
+MIN_CONTRAST = 14.0  # grey levels between the new flash and its surroundings, at least
+
+
+def _neutral(level: float, rng: np.random.Generator) -> np.ndarray:
+    """A light core colour: grey ``level`` with a faint warm or cool tint (BGR)."""
+    tint = rng.uniform(-0.08, 0.08)
+    return np.array([level * (1 - tint), level, level * (1 + 0.5 * tint)], np.float32)
+
+
+def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+    """The image with the flash under ``masks`` (uint8[N, H, W]) painted in a random look.
+
+    Why: both training renderers draw flash as a lit, rounded bead of light PVC, and a model
+    trained on them reads a strip that lacks that relief (a flat band of paint, a strip darker
+    than its foil, a bead in the foil's own colour) as background. The third, held-out renderer
+    (bench.heldout_wrist) found it: 25 of its 80 seams missed. Here the seam keeps its shape and
+    its label, and loses the look it always had: its colour comes from a core colour, the foil
+    around it (shifted), a darker shade of it or anything; its brightness across the strip is
+    flat, domed, ridged or grooved; some or none of the old texture stays; its edges are crisp
+    or soft. The new flash differs from its surroundings by at least ``MIN_CONTRAST`` grey
+    levels, so the label stays visible.
+    """
+    full = masks.max(0).astype(np.uint8) if len(masks) else None
+    if full is None or int(full.sum()) < 20:
+        return image
+    # work inside the flash's box (with room for the ring and soft edges) and paste it back
+    ys, xs = np.nonzero(full)
+    h, w = full.shape
+    y0, y1 = max(int(ys.min()) - 12, 0), min(int(ys.max()) + 13, h)
+    x0, x1 = max(int(xs.min()) - 12, 0), min(int(xs.max()) + 13, w)
+    union = np.ascontiguousarray(full[y0:y1, x0:x1])
+    img = image[y0:y1, x0:x1].astype(np.float32)
+    # t: 0 on the strip's edge, 1 on its middle (distance to the edge over the local half width)
+    dist = cv2.distanceTransform(union, cv2.DIST_L2, 5)
+    radius = int(math.ceil(float(dist.max()))) + 1
+    half = cv2.dilate(dist, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * radius + 1,) * 2))
+    t = np.clip(dist / np.maximum(half, 1.0), 0.0, 1.0)
+    near = cv2.dilate(union, np.ones((11, 11), np.uint8))
+    ring = (near > 0) & (cv2.dilate(union, np.ones((3, 3), np.uint8)) == 0)
+    inside = union > 0
+    foil = np.median(img[ring], axis=0) if ring.any() else img[inside].mean(0)
+    foil_grey = float(foil.mean())
+
+    mode = _COLOUR_MODES[int(rng.choice(len(_COLOUR_MODES), p=_COLOUR_P))]
+    if mode == "core":
+        colour = _neutral(float(rng.uniform(140, 250)), rng)
+    elif mode == "foil":
+        colour = foil * rng.uniform(0.8, 1.3) + rng.uniform(-12, 12, size=3)
+    elif mode == "darker":
+        colour = foil * rng.uniform(0.35, 0.8)
+    else:
+        colour = rng.uniform(0, 255, size=3)
+    colour = np.asarray(colour, np.float32)
+    delta = float(colour.mean()) - foil_grey
+    if abs(delta) < MIN_CONTRAST:  # too close to the foil to be seen: push it away from it
+        sign = 1.0 if (delta >= 0 and foil_grey < 230) or foil_grey < 25 else -1.0
+        colour = colour + sign * (MIN_CONTRAST - abs(delta))
+
+    profile = _PROFILES[int(rng.choice(len(_PROFILES), p=_PROFILE_P))]
+    power = float(rng.uniform(0.5, 2.0))
+    amp = float(rng.uniform(0.1, 0.45))
+    if profile == "flat":
+        gain = np.ones_like(t)
+    elif profile == "dome":  # brightest along the middle, falling to the edges
+        gain = 1.0 - amp + amp * t**power
+    elif profile == "ridge":  # a narrow highlight along the middle
+        gain = 1.0 + amp * t ** (4 * power)
+    else:  # darker in the middle than at the edges
+        gain = 1.0 - amp * t**power
+    flash = colour[None, None, :] * gain[..., None]
+    keep = float(rng.choice([0.0, rng.uniform(0.0, 1.0)]))
+    if keep > 0:  # some of the old texture (grain, bumps) stays
+        flash = flash + keep * (img - cv2.GaussianBlur(img, (0, 0), 2.0))
+    if rng.random() < 0.5:
+        flash = flash + rng.normal(0, rng.uniform(1, 8), size=flash.shape).astype(np.float32)
+    alpha = union.astype(np.float32)
+    if rng.random() < 0.6:  # soft edges (symmetric, so the 0.5 contour stays the label's)
+        alpha = cv2.GaussianBlur(alpha, (0, 0), float(rng.uniform(0.4, 1.5)))
+    alpha = alpha[..., None]
+    out = image.copy()
+    out[y0:y1, x0:x1] = np.clip(img * (1 - alpha) + flash * alpha + 0.5, 0, 255).astype(np.uint8)
+    return out
+
+
+def redraw_flash(
+    image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray]:
+    """The image with its flash replaced by a new strip along the same line, and its mask.
+
+    Why: both training renderers draw flash with blobs, breaks and a centre that wanders by
+    several pixels, and the refiner learnt that a strip with two straight parallel edges is a
+    wall edge or a groove, not a seam: on the held-out renderer (centre wavering 0.05-0.4 mm)
+    bright strips on dark foil were missed (IoU 0.13-0.37), and the same images warped to make
+    their edges wavy (3 px at 60 px) were found (IoU 0.87-0.98). The new strip keeps the old
+    one's line, length and rough width; its centre wavers by 0 to 1.5 px and its width by up to
+    25 %, at wavelengths of 40-300 px; the old flash is inpainted away underneath. Returns the
+    inputs unchanged when the flash is not one elongated strip.
+    """
+    if not len(masks):
+        return image, masks
+    union = masks.max(0).astype(np.uint8)
+    ys, xs = np.nonzero(union)
+    if len(xs) < 50:
+        return image, masks
+    pts = np.column_stack([xs, ys]).astype(np.float64)
+    centre = pts.mean(0)
+    _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
+    d = vecs[:, 1]
+    n = np.array([-d[1], d[0]])
+    along = (pts - centre) @ d
+    s0, s1 = float(np.percentile(along, 0.5)), float(np.percentile(along, 99.5))
+    length = s1 - s0
+    width = len(xs) / max(length, 1.0)
+    if length < 4 * width:
+        return image, masks
+    h, w = union.shape
+    pad = int(width) + 8
+    y0, y1 = max(int(ys.min()) - pad, 0), min(int(ys.max()) + pad + 1, h)
+    x0, x1 = max(int(xs.min()) - pad, 0), min(int(xs.max()) + pad + 1, w)
+    crop = np.ascontiguousarray(image[y0:y1, x0:x1])
+    hole = cv2.dilate(union[y0:y1, x0:x1], np.ones((5, 5), np.uint8))
+    flash_colour = np.median(image[union > 0].astype(np.float32), axis=0)
+    clean = cv2.inpaint(crop, hole, 3, cv2.INPAINT_TELEA).astype(np.float32)
+
+    gy, gx = np.mgrid[y0:y1, x0:x1].astype(np.float64)
+    u = (gx - centre[0]) * d[0] + (gy - centre[1]) * d[1]
+    v = (gx - centre[0]) * n[0] + (gy - centre[1]) * n[1]
+    s0 += rng.uniform(0, 0.05) * length
+    s1 -= rng.uniform(0, 0.05) * length
+    offset = np.zeros_like(u)
+    gain = np.ones_like(u)
+    if rng.random() < 0.7:
+        for _ in range(int(rng.integers(1, 3))):
+            lam = rng.uniform(40, 300)
+            offset += rng.uniform(0, 1.5) * np.sin(2 * np.pi * u / lam + rng.uniform(0, 2 * np.pi))
+    if rng.random() < 0.7:
+        lam = rng.uniform(40, 300)
+        gain += rng.uniform(0, 0.25) * np.sin(2 * np.pi * u / lam + rng.uniform(0, 2 * np.pi))
+    half = 0.5 * float(np.clip(width * rng.uniform(0.75, 1.35), 5.0, 32.0)) * gain
+    across = np.clip(half - np.abs(v - offset) + 0.5, 0, 1)
+    if rng.random() < 0.5:  # rounded ends
+        end = np.clip(np.maximum(np.abs(u - (s0 + s1) / 2) - (length / 2 - half), 0), 0, None)
+        across = np.clip(half - np.hypot(v - offset, end) + 0.5, 0, 1)
+    alpha = across * np.clip(u - s0 + 0.5, 0, 1) * np.clip(s1 - u + 0.5, 0, 1)
+    t = np.clip(1 - np.abs(v - offset) / np.maximum(half, 1), 0, 1)
+    shade = 0.8 + 0.2 * t ** rng.uniform(0.5, 2)  # a rounded bead; repaint_flash may restyle it
+    flash = flash_colour[None, None, :] * shade[..., None]
+    flash = flash + rng.normal(0, 2.0, size=flash.shape)
+    a3 = alpha[..., None]
+    out = image.copy()
+    out[y0:y1, x0:x1] = np.clip(clean * (1 - a3) + flash * a3 + 0.5, 0, 255).astype(np.uint8)
+    mask = np.zeros((1, h, w), np.uint8)
+    mask[0, y0:y1, x0:x1] = alpha >= 0.5
+    return out, mask
 
 
 def boxes_from_masks(masks: np.ndarray, min_pixels: int = 8) -> tuple[np.ndarray, np.ndarray]:
