@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from models.seam.refine import axis_from_mask
+
 
 @dataclass(frozen=True)
 class AugmentConfig:
@@ -228,14 +230,13 @@ def redraw_flash(
         return image, masks
     union = masks.max(0).astype(np.uint8)
     ys, xs = np.nonzero(union)
-    if len(xs) < 50:
+    axis = axis_from_mask(union) if len(xs) >= 50 else None
+    if axis is None:
         return image, masks
-    pts = np.column_stack([xs, ys]).astype(np.float64)
-    centre = pts.mean(0)
-    _, vecs = np.linalg.eigh(np.cov((pts - centre).T))
-    d = vecs[:, 1]
+    centre = np.array([axis.cx, axis.cy])
+    d = np.array([axis.dx, axis.dy])
     n = np.array([-d[1], d[0]])
-    along = (pts - centre) @ d
+    along = (np.column_stack([xs, ys]) - centre) @ d
     s0, s1 = float(np.percentile(along, 0.5)), float(np.percentile(along, 99.5))
     length = s1 - s0
     width = len(xs) / max(length, 1.0)
