@@ -1,9 +1,9 @@
 # Not shipped (yet): a stage 7 tried from stage 6 (models/weights/seam.pt), detector and refiner,
 # with half the seams painted over in a random look (models.seam.augment.repaint_flash) and 40 %
 # of them redrawn as a smoother strip along the same line (redraw_flash). Why: on a third,
-# independently written renderer (bench.heldout_wrist) the stage-6 model missed 25 of 80 seams,
-# mostly strips with straight edges or a flat or dark look, which both training renderers never
-# draw. Run as
+# independently written renderer (the bench's segment_heldout) the stage-6 model missed 25 of
+# 80 seams, mostly strips with straight edges or a flat or dark look, which both training
+# renderers never draw. Run as
 #   seampath train --data <train2> <hard> <alt> --val <val> --init models/weights/seam.pt
 #     --config configs/train_seam_repaint.yaml --minutes 25 --threads 2
 # (the sets of stage 6, see seam.json), threshold chosen on tuning 404 + alt 41 (0.706):
