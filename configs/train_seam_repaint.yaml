@@ -8,7 +8,9 @@
 #     --config configs/train_seam_repaint.yaml --minutes 25 --threads 2
 # (the sets of stage 6, see seam.json), threshold chosen on tuning 404 + alt 41 (0.706):
 # held-out renderer AP50/75/90 0.661/0.552/0.419 -> 0.859/0.780/0.710, but our fresh set
-# (seed 9090) 1.000/0.968/0.805 -> 0.970/0.917/0.686. Needs a longer run that keeps our sets.
+# (seed 9090) 1.000/0.968/0.805 -> 0.970/0.917/0.686. Continued 40 minutes from that run with
+# seed 11, init_lr_scale 0.3, repaint_p 0.3, redraw_p 0.25 (threshold 0.731): held-out
+# 0.844/0.761/0.609, fresh 0.980/0.949/0.751; still below stage 6 on our own sets, not shipped.
 architecture: mobilenet_v3_fpn_cpu
 seed: 10
 batch_size: 4
