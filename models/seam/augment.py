@@ -283,6 +283,18 @@ def redraw_flash(
     return out, mask
 
 
+def restyle_seams(
+    image: np.ndarray, masks: np.ndarray, rng: np.random.Generator, cfg: AugmentConfig
+) -> tuple[np.ndarray, np.ndarray]:
+    """``redraw_flash`` with odds ``cfg.redraw_p``, then ``repaint_flash`` with ``cfg.repaint_p``
+    (image, masks). Draws nothing from ``rng`` when both odds are 0 (the recipes of stages 1-6)."""
+    if cfg.redraw_p > 0 and len(masks) and rng.random() < cfg.redraw_p:
+        image, masks = redraw_flash(image, masks, rng)
+    if cfg.repaint_p > 0 and len(masks) and rng.random() < cfg.repaint_p:
+        image = repaint_flash(image, masks, rng)
+    return image, masks
+
+
 def boxes_from_masks(masks: np.ndarray, min_pixels: int = 8) -> tuple[np.ndarray, np.ndarray]:
     """Tight x1 y1 x2 y2 boxes (pixel edges) of each mask; keeps masks with >= min_pixels."""
     boxes, keep = [], []

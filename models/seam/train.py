@@ -39,8 +39,7 @@ from models.seam.augment import (
     jpeg,
     photometric,
     random_affine,
-    redraw_flash,
-    repaint_flash,
+    restyle_seams,
     warp,
 )
 from models.seam.build import build_segmenter, set_backbone_trainable, train_mode
@@ -166,10 +165,7 @@ def detector_sample(
 ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
     """Augment at full resolution, then scale to the detector's input as inference does."""
     h, w = image.shape[:2]
-    if aug.redraw_p > 0 and len(masks) and rng.random() < aug.redraw_p:
-        image, masks = redraw_flash(image, masks, rng)
-    if aug.repaint_p > 0 and len(masks) and rng.random() < aug.repaint_p:
-        image = repaint_flash(image, masks, rng)
+    image, masks = restyle_seams(image, masks, rng, aug)
     img, mks = warp(image, masks, random_affine(w, h, rng, aug))
     small, _ = detector_input(jpeg(img, rng, aug), max_side)
     # photometric() works on BGR; detector_input returned RGB
@@ -210,11 +206,7 @@ def refiner_batch(
     crops, targets = [], []
     while len(crops) < n:
         i = int(rng.integers(len(cache)))
-        img, masks = cache.images[i], cache.masks[i]
-        if aug.redraw_p > 0 and len(masks) and rng.random() < aug.redraw_p:
-            img, masks = redraw_flash(img, masks, rng)
-        if aug.repaint_p > 0 and len(masks) and rng.random() < aug.repaint_p:
-            img = repaint_flash(img, masks, rng)
+        img, masks = restyle_seams(cache.images[i], cache.masks[i], rng, aug)
         img = jpeg(img, rng, aug)
         for _ in range(per_image):
             c, t = training_crop(
