@@ -26,6 +26,12 @@ stopped (training resumes from its checkpoint):
    scales 0.55-1.1 instead of 0.75-1.35) from stage 5's weights for ``--stage6-minutes`` on
    stage 2's images, the first hard set and the first alt set (the shipped run had those three
    at hand); ``--stage6-minutes 0`` skips it;
+3f. stage 7: configs/train_seam_refiner_restyle.yaml (the refiner alone, a third of its seams
+   painted in another look and some redrawn as smoother strips along the same line) from stage
+   6's weights for ``--stage7-minutes`` on stage 6's images; ``--stage7-minutes 0`` skips it;
+3g. stage 8: configs/train_seam_refiner_restyle_finish.yaml (the same at half the learning rate,
+   a tenth of the seams restyled) from stage 7's weights for ``--stage8-minutes`` on the same
+   images, to give our own sets back the sharpness stage 7 cost; ``--stage8-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -53,6 +59,8 @@ CONFIG_STAGE2 = REPO / "configs" / "train_seam_continue.yaml"
 CONFIG_STAGE3 = REPO / "configs" / "train_seam_refiner.yaml"
 CONFIG_STAGE4 = REPO / "configs" / "train_seam_refiner_continue.yaml"
 CONFIG_STAGE6 = REPO / "configs" / "train_seam_refiner_zoom.yaml"
+CONFIG_STAGE7 = REPO / "configs" / "train_seam_refiner_restyle.yaml"
+CONFIG_STAGE8 = REPO / "configs" / "train_seam_refiner_restyle_finish.yaml"
 HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
 HARD2_MIX = {"negative_fraction": 0.3, "partly_cleaned_fraction": 0.5}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
@@ -146,6 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--alt-n", type=int, default=300, help="stage 5: images per alt set")
     parser.add_argument("--alt-seeds", type=int, nargs=2, default=[11, 12])
     parser.add_argument("--stage6-minutes", type=float, default=60.0)
+    parser.add_argument("--stage7-minutes", type=float, default=55.0)
+    parser.add_argument("--stage8-minutes", type=float, default=20.0)
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -245,6 +255,16 @@ def main(argv: list[str] | None = None) -> int:
         _stage(run6, stage6_sets, CONFIG_STAGE6, args.stage6_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE6.relative_to(REPO)), "run": run6})
         run = run6
+    restyle_sets = stage6_sets or [data.get("train2", data["train"])]
+    for k, config, minutes in (
+        (7, CONFIG_STAGE7, args.stage7_minutes),
+        (8, CONFIG_STAGE8, args.stage8_minutes),
+    ):
+        if minutes > 0:
+            run_k = args.out / f"run{k}"
+            _stage(run_k, restyle_sets, config, minutes, run / "model.pt")
+            stages_run.append({"config": str(config.relative_to(REPO)), "run": run_k})
+            run = run_k
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
     training_stages = [
@@ -303,6 +323,10 @@ def main(argv: list[str] | None = None) -> int:
                 "sets": [str(p.relative_to(args.out)) for p in stage6_sets],
                 "config": str(CONFIG_STAGE6.relative_to(REPO)),
             },
+            "restyle_stages_7_8": {
+                "sets": [str(p.relative_to(args.out)) for p in restyle_sets],
+                "configs": [str(c.relative_to(REPO)) for c in (CONFIG_STAGE7, CONFIG_STAGE8)],
+            },
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
         },
@@ -311,7 +335,9 @@ def main(argv: list[str] | None = None) -> int:
         + args.stage3_minutes
         + args.stage4_minutes
         + args.stage5_minutes
-        + args.stage6_minutes,
+        + args.stage6_minutes
+        + args.stage7_minutes
+        + args.stage8_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")
