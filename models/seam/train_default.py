@@ -255,12 +255,13 @@ def main(argv: list[str] | None = None) -> int:
         _stage(run6, stage6_sets, CONFIG_STAGE6, args.stage6_minutes, run / "model.pt")
         stages_run.append({"config": str(CONFIG_STAGE6.relative_to(REPO)), "run": run6})
         run = run6
-    restyle_sets = stage6_sets or [data.get("train2", data["train"])]
+    restyle_sets: list[Path] = []
     for k, config, minutes in (
         (7, CONFIG_STAGE7, args.stage7_minutes),
         (8, CONFIG_STAGE8, args.stage8_minutes),
     ):
         if minutes > 0:
+            restyle_sets = stage6_sets or [data.get("train2", data["train"])]
             run_k = args.out / f"run{k}"
             _stage(run_k, restyle_sets, config, minutes, run / "model.pt")
             stages_run.append({"config": str(config.relative_to(REPO)), "run": run_k})
