@@ -1,4 +1,6 @@
-# Not shipped (yet): a stage 7 tried from stage 6 (models/weights/seam.pt), detector and refiner,
+# Not shipped, kept as the record of a try; superseded by the shipped stages 7-8
+# (configs/train_seam_refiner_restyle.yaml, train_seam_refiner_restyle_finish.yaml), which train
+# the refiner alone. Tried from stage 6 (models/weights/seam.pt then), detector and refiner,
 # with half the seams painted over in a random look (models.seam.augment.repaint_flash) and 40 %
 # of them redrawn as a smoother strip along the same line (redraw_flash). Why: on a third,
 # independently written renderer (the bench's segment_heldout) the stage-6 model missed 25 of

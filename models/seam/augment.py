@@ -147,8 +147,8 @@ def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
     the seam keeps its shape and its label, and loses the look it always had: its colour comes
     from a core colour, the foil around it (shifted), a darker shade of it or anything; its
     brightness across the strip is flat, domed, ridged or grooved; some or none of the old
-    texture stays; its edges are crisp or soft. The new flash differs from its surroundings by at least ``MIN_CONTRAST`` grey
-    levels, so the label stays visible.
+    texture stays; its edges are crisp or soft. The new flash differs from its surroundings by
+    at least ``MIN_CONTRAST`` grey levels, so the label stays visible.
     """
     full = masks.max(0).astype(np.uint8) if len(masks) else None
     if full is None or int(full.sum()) < 20:

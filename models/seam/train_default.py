@@ -256,15 +256,17 @@ def main(argv: list[str] | None = None) -> int:
         stages_run.append({"config": str(CONFIG_STAGE6.relative_to(REPO)), "run": run6})
         run = run6
     restyle_sets: list[Path] = []
+    restyle_configs: list[str] = []
     for k, config, minutes in (
         (7, CONFIG_STAGE7, args.stage7_minutes),
         (8, CONFIG_STAGE8, args.stage8_minutes),
     ):
         if minutes > 0:
             restyle_sets = stage6_sets or [data.get("train2", data["train"])]
+            restyle_configs.append(str(config.relative_to(REPO)))
             run_k = args.out / f"run{k}"
             _stage(run_k, restyle_sets, config, minutes, run / "model.pt")
-            stages_run.append({"config": str(config.relative_to(REPO)), "run": run_k})
+            stages_run.append({"config": restyle_configs[-1], "run": run_k})
             run = run_k
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
@@ -326,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
             },
             "restyle_stages_7_8": {
                 "sets": [str(p.relative_to(args.out)) for p in restyle_sets],
-                "configs": [str(c.relative_to(REPO)) for c in (CONFIG_STAGE7, CONFIG_STAGE8)],
+                "configs": restyle_configs,
             },
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
