@@ -35,6 +35,9 @@ class AugmentConfig:
     # share of seam images whose flash is replaced by a new, smoother strip along the same line
     # (redraw_flash); 0 in the recipes of stages 1-6
     redraw_p: float = 0.0
+    # share of those redrawn strips drawn dead straight and evenly wide (redraw_flash's
+    # ``even_p``); 0 before stage 9
+    redraw_even_p: float = 0.0
 
 
 def random_affine(
@@ -213,7 +216,7 @@ def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
 
 
 def redraw_flash(
-    image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
+    image: np.ndarray, masks: np.ndarray, rng: np.random.Generator, even_p: float = 0.0
 ) -> tuple[np.ndarray, np.ndarray]:
     """The image with its flash replaced by a new strip along the same line, and its mask.
 
@@ -223,8 +226,11 @@ def redraw_flash(
     bright strips on dark foil were missed (IoU 0.13-0.37), and the same images warped to make
     their edges wavy (3 px at 60 px) were found (IoU 0.87-0.98). The new strip keeps the old
     one's line, length and rough width; its centre wavers by 0 to 1.5 px and its width by up to
-    25 %, at wavelengths of 40-300 px; the old flash is inpainted away underneath. Returns the
-    inputs unchanged when the flash is not one elongated strip.
+    25 %, at wavelengths of 40-300 px; the old flash is inpainted away underneath. With odds
+    ``even_p`` the strip is drawn dead straight and evenly wide instead: the held-out renderer's
+    misses left after stage 8 were such strips, and our renderers' only straight, even strips
+    are negatives (the cleaned weld line, knife traces). Draws nothing more from ``rng`` when
+    ``even_p`` is 0. Returns the inputs unchanged when the flash is not one elongated strip.
     """
     if not len(masks):
         return image, masks
@@ -258,11 +264,12 @@ def redraw_flash(
     s1 -= rng.uniform(0, 0.05) * length
     offset = np.zeros_like(u)
     gain = np.ones_like(u)
-    if rng.random() < 0.7:
+    even = even_p > 0 and rng.random() < even_p
+    if not even and rng.random() < 0.7:
         for _ in range(int(rng.integers(1, 3))):
             lam = rng.uniform(40, 300)
             offset += rng.uniform(0, 1.5) * np.sin(2 * np.pi * u / lam + rng.uniform(0, 2 * np.pi))
-    if rng.random() < 0.7:
+    if not even and rng.random() < 0.7:
         lam = rng.uniform(40, 300)
         gain += rng.uniform(0, 0.25) * np.sin(2 * np.pi * u / lam + rng.uniform(0, 2 * np.pi))
     half = 0.5 * float(np.clip(width * rng.uniform(0.75, 1.35), 5.0, 32.0)) * gain
@@ -289,7 +296,7 @@ def restyle_seams(
     """``redraw_flash`` with odds ``cfg.redraw_p``, then ``repaint_flash`` with ``cfg.repaint_p``
     (image, masks). Draws nothing from ``rng`` when both odds are 0 (the recipes of stages 1-6)."""
     if cfg.redraw_p > 0 and len(masks) and rng.random() < cfg.redraw_p:
-        image, masks = redraw_flash(image, masks, rng)
+        image, masks = redraw_flash(image, masks, rng, cfg.redraw_even_p)
     if cfg.repaint_p > 0 and len(masks) and rng.random() < cfg.repaint_p:
         image = repaint_flash(image, masks, rng)
     return image, masks

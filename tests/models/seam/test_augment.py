@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from models.seam.augment import MIN_CONTRAST, AugmentConfig, redraw_flash, repaint_flash
+from models.seam.refine import axis_from_mask
 from models.seam.train import detector_sample
 from tests.models.seam.strips import draw_sample
 
@@ -94,3 +95,20 @@ def test_redraw_leaves_a_blob_or_no_seam_alone() -> None:
     assert out is img and m is blob
     out, m = redraw_flash(img, masks[:0], np.random.default_rng(0))
     assert out is img
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_an_even_redraw_is_straight_and_evenly_wide(seed: int) -> None:
+    img, masks = _seam(seed)
+    _, new = redraw_flash(img, masks, np.random.default_rng(seed), even_p=1.0)
+    axis = axis_from_mask(new[0])
+    ys, xs = np.nonzero(new[0])
+    rel = np.column_stack([xs, ys]) - [axis.cx, axis.cy]
+    u, v = rel @ [axis.dx, axis.dy], rel @ [-axis.dy, axis.dx]
+    lo, hi = np.percentile(u, [15, 85])  # away from the (maybe rounded) ends
+    bins = np.arange(lo, hi, 6.0)
+    which = np.digitize(u, bins)
+    centres = [v[which == k].mean() for k in range(1, len(bins))]
+    widths = [np.ptp(v[which == k]) for k in range(1, len(bins))]
+    assert np.ptp(centres) < 1.5
+    assert np.ptp(widths) < 3.0

@@ -27,7 +27,15 @@ def test_default_stages_name_existing_recipes() -> None:
 
 
 def test_restyle_stages_train_the_refiner_alone_with_restyled_seams() -> None:
-    for path in (train_default.CONFIG_STAGE7, train_default.CONFIG_STAGE8):
+    for path in (
+        train_default.CONFIG_STAGE7,
+        train_default.CONFIG_STAGE8,
+        train_default.CONFIG_STAGE9,
+    ):
         cfg = load_config(path, TrainConfig)
         assert cfg.refiner_fraction == 1.0
         assert cfg.augment["repaint_p"] > 0 and cfg.augment["redraw_p"] > 0
+
+
+def test_stage_9_draws_straight_even_seams() -> None:
+    assert load_config(train_default.CONFIG_STAGE9, TrainConfig).augment["redraw_even_p"] > 0
