@@ -1,5 +1,5 @@
 # Refiner-only training with dead-straight, evenly wide redrawn seams (stage 9 of
-# models/weights/seam.pt, see its manifest): stage 7's recipe (configs/train_seam_refiner_restyle.yaml)
+# models/weights/seam.pt, see its manifest): stage 7's recipe (train_seam_refiner_restyle.yaml)
 # from stage 8's weights at a lower learning rate, 30 % of the seams redrawn, 60 % of those
 # straight and even (models.seam.augment.redraw_flash ``even_p``), 25 % repainted. Why: after
 # stage 8 the held-out renderer's clear misses were bright, straight, evenly wide strips on dark

@@ -38,6 +38,10 @@ class AugmentConfig:
     # share of those redrawn strips drawn dead straight and evenly wide (redraw_flash's
     # ``even_p``); 0 before stage 9
     redraw_even_p: float = 0.0
+    # share of repainted seams drawn faint: the foil's own colour, seen only by the shading of a
+    # bead lit from one side (repaint_flash's ``faint_p``); 0 in every shipped stage
+    # (configs/train_seam_refiner_faint.yaml tried it)
+    repaint_faint_p: float = 0.0
 
 
 def random_affine(
@@ -140,7 +144,9 @@ def _neutral(level: float, rng: np.random.Generator) -> np.ndarray:
     return np.array([level * (1 - tint), level, level * (1 + 0.5 * tint)], np.float32)
 
 
-def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+def repaint_flash(
+    image: np.ndarray, masks: np.ndarray, rng: np.random.Generator, faint_p: float = 0.0
+) -> np.ndarray:
     """The image with the flash under ``masks`` (uint8[N, H, W]) painted in a random look.
 
     Why: both training renderers draw flash as a lit, rounded bead of light PVC, and a model
@@ -151,7 +157,12 @@ def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
     from a core colour, the foil around it (shifted), a darker shade of it or anything; its
     brightness across the strip is flat, domed, ridged or grooved; some or none of the old
     texture stays; its edges are crisp or soft. The new flash differs from its surroundings by
-    at least ``MIN_CONTRAST`` grey levels, so the label stays visible.
+    at least ``MIN_CONTRAST`` grey levels, so the label stays visible. With odds ``faint_p`` it
+    is drawn faint instead: within a few grey levels of the foil on average, a bead lit from one
+    side (one flank brighter, the other darker), as white flash on a white profile looks; after
+    stage 9 most of the held-out renderer's misses were such seams (a stage trained with it did
+    not find more of them: configs/train_seam_refiner_faint.yaml). Draws nothing more from
+    ``rng`` when ``faint_p`` is 0.
     """
     full = masks.max(0).astype(np.uint8) if len(masks) else None
     if full is None or int(full.sum()) < 20:
@@ -174,6 +185,8 @@ def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
     foil = np.median(img[ring], axis=0) if ring.any() else img[inside].mean(0)
     foil_grey = float(foil.mean())
 
+    if faint_p > 0 and rng.random() < faint_p:
+        return _paint_faint(image, img, union, dist, t, foil, (y0, y1, x0, x1), rng)
     mode = _COLOUR_MODES[int(rng.choice(len(_COLOUR_MODES), p=_COLOUR_P))]
     if mode == "core":
         colour = _neutral(float(rng.uniform(140, 250)), rng)
@@ -210,6 +223,38 @@ def repaint_flash(image: np.ndarray, masks: np.ndarray, rng: np.random.Generator
     if rng.random() < 0.6:  # soft edges (symmetric, so the 0.5 contour stays the label's)
         alpha = cv2.GaussianBlur(alpha, (0, 0), float(rng.uniform(0.4, 1.5)))
     alpha = alpha[..., None]
+    out = image.copy()
+    out[y0:y1, x0:x1] = np.clip(img * (1 - alpha) + flash * alpha + 0.5, 0, 255).astype(np.uint8)
+    return out
+
+
+def _paint_faint(
+    image: np.ndarray,
+    img: np.ndarray,
+    union: np.ndarray,
+    dist: np.ndarray,
+    t: np.ndarray,
+    foil: np.ndarray,
+    box: tuple[int, int, int, int],
+    rng: np.random.Generator,
+) -> np.ndarray:
+    """repaint_flash's faint look: the foil's colour (within 3 %), shaded as a round bead lit
+    from one side. The side comes from the distance transform's gradient (it points to the
+    strip's middle) against the light's direction, so it follows a wavering strip."""
+    y0, y1, x0, x1 = box
+    gy, gx = np.gradient(cv2.GaussianBlur(dist, (0, 0), 1.0))
+    theta = rng.uniform(0, 2 * np.pi)
+    norm = np.hypot(gx, gy) + 1e-6
+    facing = -(gx * np.cos(theta) + gy * np.sin(theta)) / norm  # +1: the flank facing the light
+    height = np.sqrt(np.clip(1 - (1 - t) ** 2, 0, 1))  # a round bead's profile across the strip
+    slope = (1 - t) / np.maximum(height, 0.15)
+    tilt = float(rng.uniform(0.15, 0.6))
+    gain = 0.92 + 0.08 * height + tilt * 0.3 * facing * np.tanh(slope)
+    colour = foil * rng.uniform(0.97, 1.03)
+    flash = colour[None, None, :] * gain[..., None]
+    flash = flash + 0.5 * (img - cv2.GaussianBlur(img, (0, 0), 2.0))  # the foil's grain goes on
+    alpha = union.astype(np.float32)
+    alpha = cv2.GaussianBlur(alpha, (0, 0), float(rng.uniform(0.4, 1.2)))[..., None]
     out = image.copy()
     out[y0:y1, x0:x1] = np.clip(img * (1 - alpha) + flash * alpha + 0.5, 0, 255).astype(np.uint8)
     return out
@@ -298,7 +343,7 @@ def restyle_seams(
     if cfg.redraw_p > 0 and len(masks) and rng.random() < cfg.redraw_p:
         image, masks = redraw_flash(image, masks, rng, cfg.redraw_even_p)
     if cfg.repaint_p > 0 and len(masks) and rng.random() < cfg.repaint_p:
-        image = repaint_flash(image, masks, rng)
+        image = repaint_flash(image, masks, rng, cfg.repaint_faint_p)
     return image, masks
 
 

@@ -112,3 +112,18 @@ def test_an_even_redraw_is_straight_and_evenly_wide(seed: int) -> None:
     widths = [np.ptp(v[which == k]) for k in range(1, len(bins))]
     assert np.ptp(centres) < 1.5
     assert np.ptp(widths) < 3.0
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_faint_repaint_keeps_the_foils_colour_and_shades_its_flanks(seed: int) -> None:
+    img, masks = _seam(seed)
+    out = repaint_flash(img, masks, np.random.default_rng(seed), faint_p=1.0)
+    near = cv2.dilate(masks[0], np.ones((9, 9), np.uint8)) > 0
+    assert np.array_equal(out[~near], img[~near])
+    grey = out.astype(np.float32).mean(axis=2)
+    inside = cv2.erode(masks[0], np.ones((3, 3), np.uint8)) > 0
+    ring = (cv2.dilate(masks[0], np.ones((11, 11), np.uint8)) > 0) & ~near
+    # faint on average, against the >= MIN_CONTRAST of every other look ...
+    assert abs(float(np.median(grey[inside]) - np.median(grey[ring]))) < MIN_CONTRAST
+    # ... and seen by its shading: one flank lit, the other in shadow
+    assert float(np.percentile(grey[inside], 95) - np.percentile(grey[inside], 5)) > 4
