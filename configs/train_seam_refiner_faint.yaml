@@ -4,7 +4,7 @@
 # colour, seen only by the shading of a bead lit from one side). Why it was tried: after stage 9,
 # 10 of the held-out renderer's 12 missed seams differed from the foil around them by under 17
 # grey levels on average; every seam repaint_flash drew before differed by at least 14. 25
-# minutes of it (from /tmp stage-9 run weights): held-out renderer AP50/75/90 0.845/0.731/0.610
+# minutes of it (from stage 9's run weights): held-out renderer AP50/75/90 0.845/0.731/0.610
 # -> 0.847/0.715/0.612 (13 missed), our fresh set (seed 9090) 0.990/0.959/0.746 ->
 # 0.990/0.948/0.778 (AP75 under its 0.95 target): no gain where it was aimed.
 architecture: mobilenet_v3_fpn_cpu
