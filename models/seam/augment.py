@@ -144,6 +144,20 @@ def _neutral(level: float, rng: np.random.Generator) -> np.ndarray:
     return np.array([level * (1 - tint), level, level * (1 + 0.5 * tint)], np.float32)
 
 
+def _paste(
+    image: np.ndarray,
+    under: np.ndarray,
+    flash: np.ndarray,
+    alpha: np.ndarray,
+    box: tuple[int, int, int, int],
+) -> np.ndarray:
+    """A copy of ``image`` with ``flash`` laid over ``under`` by ``alpha`` inside ``box``."""
+    y0, y1, x0, x1 = box
+    out = image.copy()
+    out[y0:y1, x0:x1] = np.clip(under * (1 - alpha) + flash * alpha + 0.5, 0, 255).astype(np.uint8)
+    return out
+
+
 def repaint_flash(
     image: np.ndarray, masks: np.ndarray, rng: np.random.Generator, faint_p: float = 0.0
 ) -> np.ndarray:
@@ -223,9 +237,7 @@ def repaint_flash(
     if rng.random() < 0.6:  # soft edges (symmetric, so the 0.5 contour stays the label's)
         alpha = cv2.GaussianBlur(alpha, (0, 0), float(rng.uniform(0.4, 1.5)))
     alpha = alpha[..., None]
-    out = image.copy()
-    out[y0:y1, x0:x1] = np.clip(img * (1 - alpha) + flash * alpha + 0.5, 0, 255).astype(np.uint8)
-    return out
+    return _paste(image, img, flash, alpha, (y0, y1, x0, x1))
 
 
 def _paint_faint(
@@ -255,9 +267,7 @@ def _paint_faint(
     flash = flash + 0.5 * (img - cv2.GaussianBlur(img, (0, 0), 2.0))  # the foil's grain goes on
     alpha = union.astype(np.float32)
     alpha = cv2.GaussianBlur(alpha, (0, 0), float(rng.uniform(0.4, 1.2)))[..., None]
-    out = image.copy()
-    out[y0:y1, x0:x1] = np.clip(img * (1 - alpha) + flash * alpha + 0.5, 0, 255).astype(np.uint8)
-    return out
+    return _paste(image, img, flash, alpha, (y0, y1, x0, x1))
 
 
 def redraw_flash(
@@ -328,8 +338,7 @@ def redraw_flash(
     flash = flash_colour[None, None, :] * shade[..., None]
     flash = flash + rng.normal(0, 2.0, size=flash.shape)
     a3 = alpha[..., None]
-    out = image.copy()
-    out[y0:y1, x0:x1] = np.clip(clean * (1 - a3) + flash * a3 + 0.5, 0, 255).astype(np.uint8)
+    out = _paste(image, clean, flash, a3, (y0, y1, x0, x1))
     mask = np.zeros((1, h, w), np.uint8)
     mask[0, y0:y1, x0:x1] = alpha >= 0.5
     return out, mask

@@ -125,5 +125,14 @@ def test_a_faint_repaint_keeps_the_foils_colour_and_shades_its_flanks(seed: int)
     ring = (cv2.dilate(masks[0], np.ones((11, 11), np.uint8)) > 0) & ~near
     # faint on average, against the >= MIN_CONTRAST of every other look ...
     assert abs(float(np.median(grey[inside]) - np.median(grey[ring]))) < MIN_CONTRAST
-    # ... and seen by its shading: one flank lit, the other in shadow
-    assert float(np.percentile(grey[inside], 95) - np.percentile(grey[inside], 5)) > 4
+    # ... and seen by its shading: one flank lit, the other in shadow, so the grey level follows
+    # the direction each flank faces (the distance transform's gradient); 0.1-0.7 without light
+    dist = cv2.distanceTransform(masks[0], cv2.DIST_L2, 5)
+    gy, gx = np.gradient(cv2.GaussianBlur(dist, (0, 0), 1.0))
+    norm = np.hypot(gx, gy) + 1e-6
+    flank = (masks[0] > 0) & (norm > 0.2)
+    facing = np.column_stack(
+        [np.ones(flank.sum()), gx[flank] / norm[flank], gy[flank] / norm[flank]]
+    )
+    fit = np.linalg.lstsq(facing, grey[flank], rcond=None)[0]
+    assert float(np.hypot(fit[1], fit[2])) > 1.0
