@@ -46,6 +46,13 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "min_score": 0.05,
     "score_threshold": 0.8,  # on the refined score; chosen on validation
     "max_refine": 1,  # refine the best rough detection only: same AP on the tuning set, -45 % time
+    # when none of those refined reaches score_threshold, refine the next rough detections, one
+    # at a time, until one does or this many were tried. Why: the detector's best box is
+    # sometimes a false line beside a faint seam it also proposed; refining it finds nothing and
+    # the seam is lost although it was one box away. Measured with the stage-9 model (see
+    # the manifest's inference_updates): the fine-tune gate's model AP50 0.940 -> 0.970,
+    # tuning 404 AP50 0.980 -> 1.000; 2 fallbacks found no more than 1 on seven sets
+    "fallback_refine": 1,
     "refine": True,
     "refine_passes": 2,
     "full_line_passes": True,  # later passes' crops span the whole axis line, not mask + margin
@@ -267,7 +274,7 @@ class SeamSegmenter:
         proposals, _ = det.rpn(images, features)
         heads = det.roi_heads
         kept = heads.detections_per_img
-        if int(self.inference["max_refine"]) == 1:
+        if self._rough_limit() == 1:
             # rough() keeps the best detection only, and the mask head's cost grows with the
             # detections it is run on: 1 instead of 10 is ~5 ms an image (same detections)
             heads.detections_per_img = 1
@@ -276,6 +283,14 @@ class SeamSegmenter:
         finally:
             heads.detections_per_img = kept
         return det.transform.postprocess(detections, images.image_sizes, original)[0]
+
+    def _rough_limit(self) -> int:
+        """How many rough detections rough() returns: those refined always, and the fallbacks
+        (refined only while no refined one reaches the operating threshold)."""
+        inf = self.inference
+        refining = bool(inf["refine"]) and self.refiner is not None
+        fallback = int(inf.get("fallback_refine", 0)) if refining else 0
+        return int(inf["max_refine"]) + max(0, fallback)
 
     @property
     def score_threshold(self) -> float:
@@ -324,7 +339,7 @@ class SeamSegmenter:
         # unfamiliar domain) the 28x28 head spreads a thin strip's probability thinly — its peak
         # can sit at 0.1 — so the mask is cut at half its own peak when that is below 0.5.
         small_masks = [p >= min(0.5, 0.5 * float(p.max())) for p in probs]
-        kept = _mask_nms(small_masks, float(inf["nms_iou"]))[: int(inf["max_refine"])]
+        kept = _mask_nms(small_masks, float(inf["nms_iou"]))[: self._rough_limit()]
         result = []
         for i in kept:
             cut = min(0.5, 0.5 * float(probs[i].max()))
@@ -343,7 +358,10 @@ class SeamSegmenter:
         do_refine = (inf["refine"] if refine is None else refine) and self.refiner is not None
         n_pass = int(inf["refine_passes"] if passes is None else passes)
         dets: list[Detection] = []
-        for mask, score, box in self.rough(image_bgr):
+        first = int(inf["max_refine"])
+        for k, (mask, score, box) in enumerate(self.rough(image_bgr)):
+            if k >= first and (not do_refine or any(d.score >= self.score_threshold for d in dets)):
+                break  # a fallback is refined only while no refined detection is confident
             if do_refine:
                 assert self.refiner is not None
                 candidates = None
@@ -367,6 +385,7 @@ class SeamSegmenter:
                     continue  # the full-resolution look found no seam there
                 score = refined_score(mask, mean_prob, float(inf["full_length_px"]))
             dets.append(Detection(mask, score, mask_box(mask)))
+        dets.sort(key=lambda d: -d.score)  # refined scores, not the detector's, rank them
         kept = _mask_nms([d.mask for d in dets], float(inf["nms_iou"]))
         return [dets[i] for i in kept]
 
