@@ -47,10 +47,10 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     "score_threshold": 0.8,  # on the refined score; chosen on validation
     "max_refine": 1,  # refine the best rough detection only: same AP on the tuning set, -45 % time
     # when none of those refined reaches score_threshold, refine the next rough detections, one
-    # at a time, until one does or this many were tried. Why: the detector's best box is
-    # sometimes a false line beside a faint seam it also proposed; refining it finds nothing and
-    # the seam is lost although it was one box away. Measured with the stage-9 model (see
-    # the manifest's inference_updates): the fine-tune gate's model AP50 0.940 -> 0.970,
+    # at a time, until one does or this many were tried. Why: the detector's best box sometimes
+    # lies off the seam (a false line, a stretch of the wrong edge) while its next one holds
+    # it; refining the first finds nothing and the seam is lost. Measured with the stage-9
+    # model (the manifest's inference_updates): the fine-tune gate's model AP50 0.940 -> 0.970,
     # tuning 404 AP50 0.980 -> 1.000; 2 fallbacks found no more than 1 on seven sets
     "fallback_refine": 1,
     "refine": True,
@@ -103,6 +103,13 @@ def _first_scale(value: Any) -> float:
     if isinstance(value, (int, float)) and not isinstance(value, bool) and 0.5 <= value <= 1.5:
         return float(value)
     raise InputError(f"inference.first_pass_scale: expected a number in [0.5, 1.5], got {value!r}")
+
+
+def _fallbacks(value: Any) -> int:
+    """``inference.fallback_refine``: a whole number of rough detections, 0 or more."""
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+        return value
+    raise InputError(f"inference.fallback_refine: expected a whole number >= 0, got {value!r}")
 
 
 def _scales(value: Any) -> tuple[float, ...]:
@@ -192,6 +199,7 @@ class SeamSegmenter:
         # a bad setting fails at load, not mid-run
         _scales(self.inference["refine_scales"])
         _first_scale(self.inference["first_pass_scale"])
+        _fallbacks(self.inference.get("fallback_refine", 0))
         # the checkpoint's int8 export of the refiner: {"onnx": uint8 tensor, "of": digest}
         self.refiner_int8 = refiner_int8
         self._runner: Callable[[torch.Tensor], torch.Tensor] | None = None
@@ -289,8 +297,8 @@ class SeamSegmenter:
         (refined only while no refined one reaches the operating threshold)."""
         inf = self.inference
         refining = bool(inf["refine"]) and self.refiner is not None
-        fallback = int(inf.get("fallback_refine", 0)) if refining else 0
-        return int(inf["max_refine"]) + max(0, fallback)
+        fallback = _fallbacks(inf.get("fallback_refine", 0)) if refining else 0
+        return int(inf["max_refine"]) + fallback
 
     @property
     def score_threshold(self) -> float:

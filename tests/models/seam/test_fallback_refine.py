@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import models.seam.infer as infer
+from app.errors import InputError
 from models.seam.build import build_segmenter
 from models.seam.infer import SeamSegmenter
 from models.seam.refine import RefinerConfig, RefinerNet
@@ -95,3 +96,9 @@ def test_rough_limit_counts_fallbacks_only_when_refining() -> None:
     seg = _segmenter(2)
     seg.inference["refine"] = False
     assert seg._rough_limit() == 1
+
+
+@pytest.mark.parametrize("bad", [-1, 1.5, "2", True, None])
+def test_a_bad_fallback_count_fails_at_load(bad: Any) -> None:
+    with pytest.raises(InputError, match=r"inference\.fallback_refine"):
+        _segmenter(bad)
