@@ -3,9 +3,11 @@
   seampath evaluate --data DIR [--weights W] [--out FILE] [--device cpu]
 
 Prints JSON: images, segm {AP, AP50, AP75, at_iou {"0.50" … "0.90"}}, mean_iou (matched
-seams), false_positive_images (negatives with a detection at the operating threshold),
-ms_per_image. Writes the same to --out (default RUN metrics beside it) and overlays of the worst
-images to <out dir>/overlays.
+seams), iou_0.90_by_width (per width bin, the share of seams whose mask reaches IoU 0.9),
+false_positive_images (negatives with a detection at the operating threshold), ms_per_image.
+Writes the same to --out (default RUN metrics beside it), overlays of the worst images to
+<out dir>/overlays and each labelled seam's image, best IoU and mean width to
+<out dir>/seams.json.
 """
 
 from __future__ import annotations

@@ -123,6 +123,39 @@ def _overlay(image: np.ndarray, gt: np.ndarray, pred: list[np.ndarray]) -> np.nd
     return out
 
 
+WIDTH_BINS_PX = (10.0, 14.0)  # narrow / middle / wide seams (the wrist view: 7-24 px)
+
+
+def seam_width_px(mask: np.ndarray) -> float:
+    """A seam mask's mean width: its area over its skeleton's length (0 for an empty mask)."""
+    from skimage.morphology import skeletonize
+
+    m = mask.astype(bool)
+    length = int(skeletonize(m).sum())
+    return float(m.sum() / length) if length else 0.0
+
+
+def high_iou_by_width(seams: list[dict[str, Any]], iou: float = 0.9) -> dict[str, Any]:
+    """Per width bin, how many seams and the share whose best mask reaches ``iou``.
+
+    Why: AP at 0.9 falls on the narrow strips first (half a pixel per edge is a tenth of a
+    7 px seam), and a single AP figure does not say which seams a recipe gained or lost."""
+    lo, hi = WIDTH_BINS_PX
+    bins = {
+        f"under_{lo:g}_px": (0.0, lo),
+        f"{lo:g}_to_{hi:g}_px": (lo, hi),
+        f"{hi:g}_px_up": (hi, math.inf),
+    }
+    out: dict[str, Any] = {}
+    for name, (a, b) in bins.items():
+        sel = [r["iou"] for r in seams if a <= r["width_px"] < b]
+        out[name] = {
+            "seams": len(sel),
+            "share": round(sum(v >= iou for v in sel) / len(sel), 4) if sel else None,
+        }
+    return out
+
+
 def evaluate_segmenter(
     segmenter: Any,
     dataset: SeamDataset,
@@ -134,11 +167,13 @@ def evaluate_segmenter(
     progress: bool = False,
 ) -> dict[str, Any]:
     """Predict every image of ``dataset`` and score it; overlays of the worst images in
-    ``out_dir/overlays`` (green truth, red prediction) when ``out_dir`` is given."""
+    ``out_dir/overlays`` (green truth, red prediction) and every labelled seam's image, best IoU
+    and mean width in ``out_dir/seams.json`` when ``out_dir`` is given."""
     thr = segmenter.score_threshold
     results: list[dict[str, Any]] = []
     per_image: list[tuple[float, int]] = []
     ious: list[float] = []
+    seams: list[dict[str, Any]] = []  # each labelled seam: its image, best IoU, mean width
     missed = fp_images = negatives = 0
     times: list[float] = []
     samples = dataset.samples
@@ -174,6 +209,13 @@ def evaluate_segmenter(
                 badness = 1.0
         for g in gts:
             best = max((_iou(g.astype(bool), m) for m in confident), default=0.0)
+            seams.append(
+                {
+                    "image": s.file_name,
+                    "iou": round(best, 4),
+                    "width_px": round(seam_width_px(g), 2),
+                }
+            )
             if best >= 0.5:
                 ious.append(best)
             else:
@@ -188,6 +230,7 @@ def evaluate_segmenter(
             gt, results, {s.image_id: s.partly_cleaned for s in dataset.samples}
         ),
         "mean_iou": float(np.mean(ious)) if ious else 0.0,
+        "iou_0.90_by_width": high_iou_by_width(seams),
         "matched_seams": len(ious),
         "missed_seams": missed,
         "negatives": negatives,
@@ -208,6 +251,7 @@ def evaluate_segmenter(
             name = f"{Path(s.file_name).stem}_bad{badness:.2f}.png"
             write_image(out / "overlays" / name, _overlay(image, union, pred))
         write_json(out / "metrics.json", metrics)
+        write_json(out / "seams.json", seams)
     return metrics
 
 

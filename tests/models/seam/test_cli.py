@@ -37,6 +37,19 @@ def test_evaluate_prints_contract_json(
         assert key in data
     assert json.loads(out.read_text()) == data
     assert len(list((out.parent / "overlays").glob("*.png"))) == 2
+    seams = json.loads((out.parent / "seams.json").read_text())
+    labelled = sum(len(a) for a in _labelled_seams(strip_set))
+    assert len(seams) == labelled > 0
+    for row in seams:
+        assert set(row) == {"image", "iou", "width_px"} and 0.0 <= row["iou"] <= 1.0
+        assert row["width_px"] > 0
+    assert sum(b["seams"] for b in data["iou_0.90_by_width"].values()) == labelled
+
+
+def _labelled_seams(root: Path) -> list[list[object]]:
+    from models.seam.data import load_dataset
+
+    return [s.instances for s in load_dataset(root).samples]
 
 
 def test_detect_exit_codes(

@@ -246,3 +246,29 @@ def test_score_threshold_sits_in_the_middle_of_the_gap(tmp_path) -> None:
     choice = choose_score_threshold(seg, ds)
     assert choice["threshold"] == pytest.approx(0.5, abs=1e-3)
     assert choice["found"] == choice["seams"] and choice["fp_images"] == 0
+
+
+def test_seam_width_is_area_over_skeleton_length() -> None:
+    from models.seam.evaluate import seam_width_px
+
+    m = np.zeros((120, 400), bool)
+    m[50:58, 20:380] = True  # 8 x 360 px
+    assert seam_width_px(m) == pytest.approx(8.0, rel=0.05)
+    assert seam_width_px(np.zeros((10, 10), bool)) == 0.0
+
+
+def test_high_iou_share_by_width_bin() -> None:
+    from models.seam.evaluate import high_iou_by_width
+
+    seams = [
+        {"iou": 0.95, "width_px": 7.0},
+        {"iou": 0.85, "width_px": 8.5},
+        {"iou": 0.91, "width_px": 12.0},
+        {"iou": 0.0, "width_px": 20.0},
+        {"iou": 0.93, "width_px": 14.0},
+    ]
+    table = high_iou_by_width(seams)
+    assert table["under_10_px"] == {"seams": 2, "share": 0.5}
+    assert table["10_to_14_px"] == {"seams": 1, "share": 1.0}
+    assert table["14_px_up"] == {"seams": 2, "share": 0.5}  # 14.0 is in the top bin
+    assert high_iou_by_width([])["under_10_px"] == {"seams": 0, "share": None}
