@@ -130,9 +130,13 @@ def seam_width_px(mask: np.ndarray) -> float:
     """A seam mask's mean width: its area over its skeleton's length (0 for an empty mask)."""
     from skimage.morphology import skeletonize
 
-    m = mask.astype(bool)
+    ys, xs = np.nonzero(mask)
+    if not len(ys):
+        return 0.0
+    # the mask's box with a 1 px border: the same skeleton, a fraction of a full image's cost
+    m = np.pad(mask[ys.min() : ys.max() + 1, xs.min() : xs.max() + 1].astype(bool), 1)
     length = int(skeletonize(m).sum())
-    return float(m.sum() / length) if length else 0.0
+    return float(len(ys) / length) if length else 0.0
 
 
 def high_iou_by_width(seams: list[dict[str, Any]], iou: float = 0.9) -> dict[str, Any]:
