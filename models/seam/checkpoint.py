@@ -83,11 +83,18 @@ def load_checkpoint(
 
 
 def load_state_checked(
-    module: nn.Module, state: dict[str, torch.Tensor], path: str | os.PathLike[str], what: str
+    module: nn.Module,
+    state: dict[str, torch.Tensor],
+    path: str | os.PathLike[str],
+    what: str,
+    *,
+    may_lack: tuple[str, ...] = (),
 ) -> None:
-    """``load_state_dict`` with shape/key mismatches turned into one-line InputErrors."""
+    """``load_state_dict`` with shape/key mismatches turned into one-line InputErrors.
+    ``may_lack``: prefixes of the module's keys the file need not hold (parts a model grows
+    when trained on from a file without them); those keep their initial values."""
     own = module.state_dict()
-    missing = [k for k in own if k not in state]
+    missing = [k for k in own if k not in state and not k.startswith(may_lack or ("\0",))]
     unexpected = [k for k in state if k not in own]
     if missing or unexpected:
         sample = (missing or unexpected)[0]
@@ -100,4 +107,4 @@ def load_state_checked(
             raise InputError(
                 f"{path}: {what}.{k}: expected shape {tuple(own[k].shape)}, got {tuple(v.shape)}"
             )
-    module.load_state_dict({k: v.to(own[k].dtype) for k, v in state.items()})
+    module.load_state_dict({k: v.to(own[k].dtype) for k, v in state.items()}, strict=not may_lack)

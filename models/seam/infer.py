@@ -315,7 +315,7 @@ class SeamSegmenter:
         rcfg = RefinerConfig(**cfg.get("refiner", {}))
         refiner = None
         if ckpt.get("refiner"):
-            refiner = RefinerNet(rcfg.base_channels)
+            refiner = RefinerNet(rcfg.base_channels, rcfg.strip_context)
             load_state_checked(refiner, ckpt["refiner"], path, "refiner")
         int8 = ckpt.get("refiner_int8") if refiner is not None else None
         return cls(detector, refiner, rcfg, cfg.get("inference"), device, refiner_int8=int8)

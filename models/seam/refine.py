@@ -42,6 +42,10 @@ class RefinerConfig:
     # 0.932 -> 0.952 and 0.896 -> 0.915, tuning 404 unchanged, the held-out renderer AP50 0.845
     # -> 0.869; 0.42 lost AP90 again (fresh 0.758, tuning 404 0.709)
     threshold: float = 0.45
+    # each crop row's mean and max along the crop's length, mixed and added back to every
+    # column at the two coarsest levels (``StripContext``): what the rest of the strip looks
+    # like, for the stretches of a faint seam the U-Net's 40-80 px window cannot decide alone
+    strip_context: bool = False
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -58,16 +62,44 @@ def _block(cin: int, cout: int) -> nn.Sequential:
     )
 
 
+class StripContext(nn.Module):
+    """Adds to each feature what its crop row holds along the whole crop: the row's mean and
+    max over the columns, mixed across neighbouring rows, broadcast back along the row.
+
+    Why: the crop lays the seam along its rows, and the U-Net decides each stretch from a
+    window 40-80 image px long; on an unfamiliar look (a flat strip the colour of the foil)
+    it called some stretches seam and the rest not (the held-out renderer's misses, 20-46 %
+    of the seam above threshold). A row's summary lets the confident stretches inform the
+    rest. The last conv starts at zero, so a refiner grown with it computes what it did."""
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.mix = nn.Sequential(
+            nn.Conv2d(2 * channels, channels, (3, 1), padding=(1, 0)),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(channels, channels, 1),
+        )
+        nn.init.zeros_(self.mix[-1].weight)
+        nn.init.zeros_(self.mix[-1].bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        row = torch.cat([x.mean(dim=3, keepdim=True), x.amax(dim=3, keepdim=True)], 1)
+        return x + self.mix(row)
+
+
 class RefinerNet(nn.Module):
     """A four-level U-Net: uint8-range BGR FloatTensor[B, 3, H, W] → logits FloatTensor[B, 1, H, W].
 
     H and W must be multiples of 8. The full-resolution level has a single conv each way
-    (it is the expensive one) and the deeper levels carry the context.
+    (it is the expensive one) and the deeper levels carry the context; ``strip_context`` adds
+    a ``StripContext`` after the bottleneck and the first decoder level.
     """
 
-    def __init__(self, base_channels: int = 16) -> None:
+    def __init__(self, base_channels: int = 16, strip_context: bool = False) -> None:
         super().__init__()
         b = base_channels
+        self.strip4 = StripContext(6 * b) if strip_context else None
+        self.strip3 = StripContext(4 * b) if strip_context else None
         self.stem = nn.Sequential(
             nn.Conv2d(3, b, 3, padding=1, bias=False), nn.BatchNorm2d(b), nn.ReLU(inplace=True)
         )
@@ -91,7 +123,11 @@ class RefinerNet(nn.Module):
         e2 = self.enc2(F.max_pool2d(e1, 2))
         e3 = self.enc3(F.max_pool2d(e2, 2))
         e4 = self.enc4(F.max_pool2d(e3, 2))
+        if self.strip4 is not None:
+            e4 = self.strip4(e4)
         d3 = self.dec3(torch.cat([F.interpolate(e4, scale_factor=2.0), e3], 1))
+        if self.strip3 is not None:
+            d3 = self.strip3(d3)
         d2 = self.dec2(torch.cat([F.interpolate(d3, scale_factor=2.0), e2], 1))
         d1 = self.dec1(torch.cat([F.interpolate(d2, scale_factor=2.0), e1], 1))
         return self.head(d1)

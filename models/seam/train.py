@@ -296,7 +296,11 @@ class Trainer:
                     )
                 if init_ckpt.get("config"):  # the architecture's shape comes from the file
                     model_cfg["detector"] = init_ckpt["config"].get("detector", {})
-                    model_cfg["refiner"] = init_ckpt["config"].get("refiner", {})
+                    # the config may grow the refiner (strip_context) where the file is silent
+                    model_cfg["refiner"] = {
+                        **model_cfg["refiner"],
+                        **init_ckpt["config"].get("refiner", {}),
+                    }
                     model_cfg["inference"] = {
                         **model_cfg["inference"],
                         **init_ckpt["config"].get("inference", {}),
@@ -306,12 +310,20 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed + 1000 * self.rank)
         self.detector = build_segmenter(architecture=self.architecture, **model_cfg["detector"])
         self.refiner_cfg = RefinerConfig(**model_cfg["refiner"])
-        self.refiner = RefinerNet(self.refiner_cfg.base_channels)
+        self.refiner = RefinerNet(self.refiner_cfg.base_channels, self.refiner_cfg.strip_context)
         lr_scale = 1.0
         if init_ckpt is not None:
             load_state_checked(self.detector, init_ckpt["model"], init, "model")
             if init_ckpt.get("refiner"):
-                load_state_checked(self.refiner, init_ckpt["refiner"], init, "refiner")
+                file_refiner = (init_ckpt.get("config") or {}).get("refiner", {})
+                grown = self.refiner_cfg.strip_context and not file_refiner.get("strip_context")
+                load_state_checked(
+                    self.refiner,
+                    init_ckpt["refiner"],
+                    init,
+                    "refiner",
+                    may_lack=("strip",) if grown else (),
+                )
             lr_scale = cfg.init_lr_scale
         self.lr_scale = lr_scale
         self.init = init

@@ -18,23 +18,27 @@ from models.seam.refine import RefinerConfig, RefinerNet
 pytest.importorskip("onnxruntime")
 
 
-def _refiner() -> RefinerNet:
+def _refiner(strip_context: bool = False) -> RefinerNet:
     torch.manual_seed(0)
-    net = RefinerNet(8)
+    net = RefinerNet(8, strip_context=strip_context)
     # non-trivial batch-norm statistics, so the export must carry them
     with torch.no_grad():
         for m in net.modules():
             if isinstance(m, torch.nn.BatchNorm2d):
                 m.running_mean.uniform_(-0.5, 0.5)
                 m.running_var.uniform_(0.5, 2.0)
+        for strip in (net.strip4, net.strip3):  # off zero, so the row context counts
+            if strip is not None:
+                strip.mix[-1].weight.normal_(0, 0.1)
     return net.eval()
 
 
+@pytest.mark.parametrize("strip_context", [False, True])
 @pytest.mark.parametrize("shape", [(96, 128), (64, 384), (96, 48)])
-def test_onnx_refiner_matches_torch(shape: tuple[int, int]) -> None:
+def test_onnx_refiner_matches_torch(shape: tuple[int, int], strip_context: bool) -> None:
     from models.seam.onnx_runtime import OnnxRefiner
 
-    net = _refiner()
+    net = _refiner(strip_context)
     runner = OnnxRefiner(net, threads=1)
     x = torch.rand(2, 3, *shape) * 255
     with torch.no_grad():

@@ -11,6 +11,8 @@ import torch
 from hypothesis import given
 from hypothesis import strategies as st
 
+from app.errors import InputError
+from models.seam.checkpoint import load_state_checked
 from models.seam.infer import mask_iou
 from models.seam.refine import (
     RefinerConfig,
@@ -94,6 +96,33 @@ def test_training_crop_samples_within_its_scale_range() -> None:
 
     assert rows_covered(0.5) == pytest.approx(2 * rows_covered(1.0), rel=0.1)
     assert rows_covered(1.0) == pytest.approx(10.0, abs=1.5)
+
+
+def test_strip_context_starts_as_the_refiner_it_grows_from() -> None:
+    torch.manual_seed(0)
+    base = RefinerNet(8).eval()
+    grown = RefinerNet(8, strip_context=True).eval()
+    with pytest.raises(InputError, match="missing"):
+        load_state_checked(grown, base.state_dict(), "base.pt", "refiner")
+    load_state_checked(grown, base.state_dict(), "base.pt", "refiner", may_lack=("strip",))
+    x = torch.rand(1, 3, 96, 384) * 255
+    with torch.no_grad():
+        assert torch.equal(grown(x), base(x))
+
+
+def test_strip_context_carries_a_row_along_the_whole_crop() -> None:
+    # what lies at one end of a crop row reaches the other end only through the row context:
+    # the plain U-Net's window is far shorter than 384 columns
+    torch.manual_seed(0)
+    nets = [RefinerNet(8).eval(), RefinerNet(8, strip_context=True).eval()]
+    with torch.no_grad():
+        for p in nets[1].strip4.mix[-1].parameters():
+            p.normal_(0, 0.3)
+        x = torch.full((1, 3, 96, 384), 120.0)
+        y = x.clone()
+        y[..., 40:56, :32] = 250.0  # a bright stretch at the crop's left end
+        far = [(net(y) - net(x))[..., 300:].abs().max().item() for net in nets]
+    assert far[0] < 1e-5 < far[1]
 
 
 def test_box_axes_and_elongation() -> None:

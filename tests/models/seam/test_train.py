@@ -133,3 +133,28 @@ def test_export_overrides_inference(tiny_run: Path, tmp_path: Path) -> None:
     assert "train" not in ck and ck["config"]["inference"]["max_refine"] == 1
     assert ck["config"]["inference"]["detector_max_side"] == 160  # kept
     assert SeamSegmenter.load(out).inference["max_refine"] == 1
+
+
+def test_a_config_grows_the_refiner_a_file_lacks(
+    tiny_run: Path, strip_set: Path, tmp_path: Path
+) -> None:
+    # the tiny run's refiner has no strip context; a recipe naming it grows it from that file,
+    # the shared layers loaded, and the grown file loads for inference with the branch
+    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2, refiner={"strip_context": True})
+    train(
+        strip_set,
+        tmp_path / "grown",
+        config=cfg,
+        minutes=5,
+        device="cpu",
+        init=str(tiny_run / "model.pt"),
+        progress=False,
+    )
+    grown = load_checkpoint(tmp_path / "grown" / "model.pt")
+    assert grown["config"]["refiner"]["strip_context"] is True
+    assert any(k.startswith("strip4.") for k in grown["refiner"])
+    base = load_checkpoint(tiny_run / "model.pt")["refiner"]
+    # one refiner step moved the shared layers off the file's values, but they came from it
+    assert set(base) < set(grown["refiner"])
+    seg = SeamSegmenter.load(tmp_path / "grown" / "model.pt")
+    assert seg.refiner is not None and seg.refiner.strip4 is not None
