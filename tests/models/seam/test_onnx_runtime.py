@@ -145,11 +145,12 @@ def _crops(n: int = 24) -> np.ndarray:
     return crops
 
 
-def test_int8_refiner_follows_float32() -> None:
+@pytest.mark.parametrize("strip_context", [False, True])
+def test_int8_refiner_follows_float32(strip_context: bool) -> None:
     """The int8 export, calibrated on crops, gives the float32 refiner's masks on them."""
     from models.seam.onnx_runtime import OnnxRefiner, quantize_refiner
 
-    net = _refiner()
+    net = _refiner(strip_context)
     crops = _crops()
     int8 = OnnxRefiner(net, threads=1, int8=quantize_refiner(net, crops))
     assert int8.int8
