@@ -37,5 +37,10 @@ def test_restyle_stages_train_the_refiner_alone_with_restyled_seams() -> None:
         assert cfg.augment["repaint_p"] > 0 and cfg.augment["redraw_p"] > 0
 
 
+def test_stage_10_grows_the_row_context() -> None:
+    cfg = load_config(train_default.CONFIG_STAGE10, TrainConfig)
+    assert cfg.refiner == {"strip_context": True} and cfg.refiner_fraction == 1.0
+
+
 def test_stage_9_draws_straight_even_seams() -> None:
     assert load_config(train_default.CONFIG_STAGE9, TrainConfig).augment["redraw_even_p"] > 0
