@@ -94,7 +94,7 @@ def load_state_checked(
     ``may_lack``: prefixes of the module's keys the file need not hold (parts a model grows
     when trained on from a file without them); those keep their initial values."""
     own = module.state_dict()
-    missing = [k for k in own if k not in state and not k.startswith(may_lack or ("\0",))]
+    missing = [k for k in own if k not in state and not (may_lack and k.startswith(may_lack))]
     unexpected = [k for k in state if k not in own]
     if missing or unexpected:
         sample = (missing or unexpected)[0]

@@ -44,7 +44,11 @@ class RefinerConfig:
     threshold: float = 0.45
     # each crop row's mean and max along the crop's length, mixed and added back to every
     # column at the two coarsest levels (``StripContext``): what the rest of the strip looks
-    # like, for the stretches of a faint seam the U-Net's 40-80 px window cannot decide alone
+    # like, for the stretches of a faint seam the U-Net's 40-80 px window cannot decide alone.
+    # Stage 10 (40 min from stage 9 with it), AP50 / AP90 stage 9 -> 10: held-out renderer
+    # 0.869 / 0.620 -> 0.868 / 0.647 (the same 10 seams still lost), tuning 404 AP90 0.760 ->
+    # 0.807, alt 41 0.915 -> 0.932, fresh 200 (seed 9090) AP50 0.990 -> 1.000, 0 of 33
+    # negatives flagged (1); +2 ms an image
     strip_context: bool = False
 
     def to_dict(self) -> dict[str, float | int]:
@@ -70,7 +74,8 @@ class StripContext(nn.Module):
     window 40-80 image px long; on an unfamiliar look (a flat strip the colour of the foil)
     it called some stretches seam and the rest not (the held-out renderer's misses, 20-46 %
     of the seam above threshold). A row's summary lets the confident stretches inform the
-    rest. The last conv starts at zero, so a refiner grown with it computes what it did."""
+    rest (what it measured: ``RefinerConfig.strip_context``). The last conv starts at zero, so
+    a refiner grown with it computes what it did."""
 
     def __init__(self, channels: int) -> None:
         super().__init__()

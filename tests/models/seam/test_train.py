@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import shutil
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -87,17 +88,14 @@ def test_truncated_and_foreign_weights(tiny_run: Path, strip_set: Path, tmp_path
         )
 
 
+def _one_step_from(init: Path, data: Path, out: Path, **config: Any) -> dict[str, Any]:
+    """One training step of each stage from ``init`` (what --init does), its metrics."""
+    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2, **config)
+    return train(data, out, config=cfg, minutes=5, device="cpu", init=str(init), progress=False)
+
+
 def test_fine_tune_from_init(tiny_run: Path, strip_set: Path, tmp_path: Path) -> None:
-    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2)
-    metrics = train(
-        strip_set,
-        tmp_path / "ft",
-        config=cfg,
-        minutes=5,
-        device="cpu",
-        init=str(tiny_run / "model.pt"),
-        progress=False,
-    )
+    metrics = _one_step_from(tiny_run / "model.pt", strip_set, tmp_path / "ft")
     assert metrics["train"]["init"].endswith("model.pt")
     assert metrics["train"]["backbone_frozen"] is True  # fine-tuning keeps the backbone
     ckpt = torch.load(tmp_path / "ft" / "checkpoint.pt", weights_only=True)
@@ -140,15 +138,8 @@ def test_a_config_grows_the_refiner_a_file_lacks(
 ) -> None:
     # the tiny run's refiner has no strip context; a recipe naming it grows it from that file,
     # the shared layers loaded, and the grown file loads for inference with the branch
-    cfg = TrainConfig(max_steps=1, batch_size=2, refiner_batch=2, refiner={"strip_context": True})
-    train(
-        strip_set,
-        tmp_path / "grown",
-        config=cfg,
-        minutes=5,
-        device="cpu",
-        init=str(tiny_run / "model.pt"),
-        progress=False,
+    _one_step_from(
+        tiny_run / "model.pt", strip_set, tmp_path / "grown", refiner={"strip_context": True}
     )
     grown = load_checkpoint(tmp_path / "grown" / "model.pt")
     assert grown["config"]["refiner"]["strip_context"] is True
