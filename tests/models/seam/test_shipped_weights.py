@@ -24,7 +24,8 @@ def test_manifest_names_the_shipped_file() -> None:
     assert ckpt["config"]["inference"]["score_threshold"] == pytest.approx(
         manifest["score_threshold"]
     )
-    # every refiner option the file was trained with is one this code knows
+    # the refiner is built as the file says it was trained (stage 10: with row context)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
     assert seg.refiner is not None
-    assert seg.refiner_cfg.to_dict().keys() >= ckpt["config"].get("refiner", {}).keys()
+    stored = ckpt["config"].get("refiner", {}).get("strip_context", False)
+    assert (seg.refiner.strip4 is not None) == stored == seg.refiner_cfg.strip_context
