@@ -553,10 +553,47 @@ def training_crop(
     return np.ascontiguousarray(crop), np.ascontiguousarray(target)
 
 
-def refiner_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """BCE on soft (bilinearly sampled) targets + soft Dice, which optimises overlap directly."""
-    bce = F.binary_cross_entropy_with_logits(logits, target)
+# crops with less seam than this (a tip at the crop's end) get no Dice of their own: its
+# ratio is noise at a few pixels
+MIN_DICE_PX = 20.0
+
+
+def refiner_loss(
+    logits: torch.Tensor,
+    target: torch.Tensor,
+    *,
+    dice: str = "batch",
+    edge_weight: float = 0.0,
+    dice_weight: float = 0.5,
+) -> torch.Tensor:
+    """BCE on soft (bilinearly sampled) targets + soft Dice, which optimises overlap directly.
+
+    ``dice="batch"``: one Dice over the whole batch (what stages 1-10 trained with), in which a
+    wide seam's crop outweighs a narrow one's and a stretch missed on one crop is diluted by
+    the others. ``"crop"``: each crop holding at least ``MIN_DICE_PX`` of seam gets its own
+    Dice and they are averaged, so a narrow seam's one-pixel edge error and a faint seam found
+    only in stretches cost what they cost that seam's IoU. ``edge_weight`` > 0 weighs BCE
+    ``1 + edge_weight`` within a pixel of the target's boundary (where IoU 0.9 is won or
+    lost on a 7 px strip)."""
+    if dice not in ("batch", "crop"):
+        raise ValueError(f"refiner dice: expected 'batch' or 'crop', got {dice!r}")
+    if edge_weight > 0:
+        hi = F.max_pool2d(target, 3, stride=1, padding=1)
+        lo = -F.max_pool2d(-target, 3, stride=1, padding=1)
+        weight = 1.0 + edge_weight * ((hi - lo) > 0.05).to(target.dtype)
+        per_px = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+        bce = (per_px * weight).sum() / weight.sum()
+    else:
+        bce = F.binary_cross_entropy_with_logits(logits, target)
     p = torch.sigmoid(logits)
-    inter = (p * target).sum()
-    dice = 1 - (2 * inter + 1.0) / (p.sum() + target.sum() + 1.0)
-    return bce + 0.5 * dice
+    if dice == "batch":
+        inter = (p * target).sum()
+        loss_dice = 1 - (2 * inter + 1.0) / (p.sum() + target.sum() + 1.0)
+    else:
+        dims = tuple(range(1, target.dim()))
+        t_sum = target.sum(dim=dims)
+        inter = (p * target).sum(dim=dims)
+        per_crop = 1 - (2 * inter + 1.0) / (p.sum(dim=dims) + t_sum + 1.0)
+        has = t_sum >= MIN_DICE_PX
+        loss_dice = per_crop[has].mean() if bool(has.any()) else p.sum() * 0.0
+    return bce + dice_weight * loss_dice

@@ -23,7 +23,7 @@ import random
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import cv2
 import numpy as np
@@ -97,6 +97,11 @@ class TrainConfig(Config):
     # views (first_pass_scale 0.8, refine_scales 0.8 and 0.65). Stages 1-5 of the
     # shipped model were trained at 0.75-1.35 (their configs say so), stage 6 at this default
     refiner_scale_range: tuple[float, float] = TRAIN_SCALE_RANGE
+    # the refiner's loss (refine.refiner_loss): Dice over the batch or per crop, its weight,
+    # and extra BCE weight at the seam's edges. Stages 1-10: "batch", 0.5, 0
+    refiner_dice: Literal["batch", "crop"] = "batch"
+    refiner_dice_weight: float = Field(0.5, ge=0.0)
+    refiner_edge_weight: float = Field(0.0, ge=0.0)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
     # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
     # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
@@ -607,7 +612,13 @@ class Trainer:
         x, y = x.to(self.device), y.to(self.device)
         with torch.autocast(self.device.type, enabled=self.amp):
             logits = self.ref_module(x)
-        loss = refiner_loss(logits.float(), y)
+        loss = refiner_loss(
+            logits.float(),
+            y,
+            dice=self.cfg.refiner_dice,
+            edge_weight=self.cfg.refiner_edge_weight,
+            dice_weight=self.cfg.refiner_dice_weight,
+        )
         if not torch.isfinite(loss):
             return {"loss_refiner": float(loss)}
         self.ref_opt.zero_grad(set_to_none=True)

@@ -1,0 +1,70 @@
+"""The refiner's loss: Dice over the batch or per crop, and BCE weighted at the seam's edges."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from models.seam.refine import MIN_DICE_PX, refiner_loss
+from models.seam.train import TrainConfig
+
+
+def _strips(widths: list[int], h: int = 48, w: int = 64) -> torch.Tensor:
+    t = torch.zeros(len(widths), 1, h, w)
+    for i, width in enumerate(widths):
+        top = (h - width) // 2
+        t[i, 0, top : top + width] = 1.0
+    return t
+
+
+def _logits(prob: torch.Tensor) -> torch.Tensor:
+    return torch.logit(prob.clamp(1e-4, 1 - 1e-4))
+
+
+def test_per_crop_dice_weighs_a_narrow_seams_miss_as_its_own_iou() -> None:
+    target = _strips([30, 4])
+    pred = target.clone()
+    pred[1, 0, :, 32:] = 0.0  # the narrow seam found over half its length only
+    logits = _logits(pred)
+    batch = refiner_loss(logits, target, dice="batch", dice_weight=1.0)
+    crop = refiner_loss(logits, target, dice="crop", dice_weight=1.0)
+    # the narrow crop alone: Dice 1 - 2 * 128 / (128 + 256) = 1/3, averaged with a perfect crop
+    assert float(crop - batch) > 0.1
+    pred[1] = target[1]
+    assert float(refiner_loss(_logits(pred), target, dice="crop", dice_weight=1.0)) < 1e-2
+
+
+def test_crops_with_too_little_seam_get_no_dice_of_their_own() -> None:
+    target = _strips([10, 10])
+    target[1] = 0.0
+    target[1, 0, 20, : int(MIN_DICE_PX) - 1] = 1.0  # a tip just under the minimum
+    pred = target.clone()
+    pred[1] = 0.0  # the tip missed: BCE sees it, the per-crop Dice does not
+    with_tip = refiner_loss(_logits(pred), target, dice="crop", dice_weight=1.0)
+    bce_only = refiner_loss(_logits(pred), target, dice="crop", dice_weight=0.0)
+    assert float(with_tip - bce_only) < 1e-3
+    # no crop with enough seam at all: a finite loss, Dice zero
+    empty = torch.zeros_like(target)
+    assert torch.isfinite(refiner_loss(_logits(pred), empty, dice="crop"))
+
+
+def test_edge_weight_makes_an_edge_error_cost_more_than_one_inside() -> None:
+    target = _strips([12])
+    at_edge, inside = target.clone(), target.clone()
+    top = (48 - 12) // 2
+    at_edge[0, 0, top - 1] = 1.0  # one row too wide at the edge
+    inside[0, 0, 0] = 1.0  # the same number of wrong pixels far from the seam
+
+    def cost(pred: torch.Tensor, weight: float) -> float:
+        return float(refiner_loss(_logits(pred), target, edge_weight=weight, dice_weight=0.0))
+
+    assert cost(at_edge, 0.0) == pytest.approx(cost(inside, 0.0), rel=1e-4)
+    assert cost(at_edge, 2.0) > 1.5 * cost(inside, 2.0)
+
+
+def test_unknown_dice_mode_is_refused() -> None:
+    t = _strips([8])
+    with pytest.raises(ValueError, match="dice"):
+        refiner_loss(_logits(t), t, dice="pixel")
+    with pytest.raises(ValueError, match="refiner_dice"):
+        TrainConfig(refiner_dice="pixel")
