@@ -574,7 +574,10 @@ def refiner_loss(
     Dice and they are averaged, so a narrow seam's one-pixel edge error and a faint seam found
     only in stretches cost what they cost that seam's IoU. ``edge_weight`` > 0 weighs BCE
     ``1 + edge_weight`` within a pixel of the target's boundary (where IoU 0.9 is won or
-    lost on a 7 px strip)."""
+    lost on a 7 px strip). Stage 11 (55 min from stage 10 with "crop", weight 1, edge weight
+    1; configs/train_seam_refiner_crop_dice.yaml): the held-out renderer's AP50 0.868 ->
+    0.940 (11 seams lost -> 4), AP90 0.647 -> 0.776; our fresh set's AP90 the same (0.785 ->
+    0.786), the bench set's 0.861 -> 0.827."""
     if dice not in ("batch", "crop"):
         raise ValueError(f"refiner dice: expected 'batch' or 'crop', got {dice!r}")
     if edge_weight > 0:

@@ -38,6 +38,9 @@ stopped (training resumes from its checkpoint):
 3i. stage 10: configs/train_seam_refiner_strip.yaml (stage 9's recipe, the refiner grown a row
    context, ``refine.StripContext``) from stage 9's weights for ``--stage10-minutes`` on the
    same images; ``--stage10-minutes 0`` skips it;
+3j. stage 11: configs/train_seam_refiner_crop_dice.yaml (stage 10's recipe with the refiner's
+   loss changed: a Dice per crop at weight 1, BCE weighted at the seam's edges) from stage
+   10's weights for ``--stage11-minutes`` on the same images; ``--stage11-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -69,6 +72,7 @@ CONFIG_STAGE7 = REPO / "configs" / "train_seam_refiner_restyle.yaml"
 CONFIG_STAGE8 = REPO / "configs" / "train_seam_refiner_restyle_finish.yaml"
 CONFIG_STAGE9 = REPO / "configs" / "train_seam_refiner_even.yaml"
 CONFIG_STAGE10 = REPO / "configs" / "train_seam_refiner_strip.yaml"
+CONFIG_STAGE11 = REPO / "configs" / "train_seam_refiner_crop_dice.yaml"
 HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
 HARD2_MIX = {"negative_fraction": 0.3, "partly_cleaned_fraction": 0.5}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
@@ -166,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stage8-minutes", type=float, default=20.0)
     parser.add_argument("--stage9-minutes", type=float, default=40.0)
     parser.add_argument("--stage10-minutes", type=float, default=40.0)
+    parser.add_argument("--stage11-minutes", type=float, default=55.0)
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -272,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
         (8, CONFIG_STAGE8, args.stage8_minutes),
         (9, CONFIG_STAGE9, args.stage9_minutes),
         (10, CONFIG_STAGE10, args.stage10_minutes),
+        (11, CONFIG_STAGE11, args.stage11_minutes),
     ):
         if minutes > 0:
             restyle_sets = stage6_sets or [data.get("train2", data["train"])]
@@ -338,7 +344,7 @@ def main(argv: list[str] | None = None) -> int:
                 "sets": [str(p.relative_to(args.out)) for p in stage6_sets],
                 "config": str(CONFIG_STAGE6.relative_to(REPO)),
             },
-            "refiner_stages_7_10": {
+            "refiner_stages_7_11": {
                 "sets": [str(p.relative_to(args.out)) for p in restyle_sets],
                 "configs": restyle_configs,
             },
@@ -354,7 +360,8 @@ def main(argv: list[str] | None = None) -> int:
         + args.stage7_minutes
         + args.stage8_minutes
         + args.stage9_minutes
-        + args.stage10_minutes,
+        + args.stage10_minutes
+        + args.stage11_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")

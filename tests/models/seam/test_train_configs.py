@@ -42,5 +42,11 @@ def test_stage_10_grows_the_row_context() -> None:
     assert cfg.refiner == {"strip_context": True} and cfg.refiner_fraction == 1.0
 
 
+def test_stage_11_trains_the_refiner_with_a_dice_per_crop() -> None:
+    cfg = load_config(train_default.CONFIG_STAGE11, TrainConfig)
+    assert cfg.refiner_dice == "crop" and cfg.refiner_edge_weight > 0
+    assert cfg.refiner == {"strip_context": True} and cfg.refiner_fraction == 1.0
+
+
 def test_stage_9_draws_straight_even_seams() -> None:
     assert load_config(train_default.CONFIG_STAGE9, TrainConfig).augment["redraw_even_p"] > 0
