@@ -9,7 +9,8 @@
 # 0.776 (11 seams lost -> 4); test 303 0.960 / 0.918 / 0.758 -> 0.960 / 0.960 / 0.774; alt 41
 # AP90 0.932 -> 0.957; fresh 200 (seed 9090) 1.000 / 0.959 / 0.785 -> 1.000 / 0.959 / 0.786
 # (narrow seams at IoU 0.9: 33 % -> 36 %); tuning 404 AP90 0.807 -> 0.784; the bench's 77001
-# AP90 0.861 -> 0.827; the 15-minute fine-tune gate 0.980 / 0.970 / 0.860.
+# AP90 0.861 -> 0.827; the 15-minute fine-tune gate 0.980 / 0.970 / 0.860, 1.000 / 0.970 / 0.861,
+# 1.000 / 0.960 / 0.868.
 architecture: mobilenet_v3_fpn_cpu
 seed: 16
 batch_size: 4
