@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import cv2
 import numpy as np
@@ -562,7 +563,7 @@ def refiner_loss(
     logits: torch.Tensor,
     target: torch.Tensor,
     *,
-    dice: str = "batch",
+    dice: Literal["batch", "crop"] = "batch",
     edge_weight: float = 0.0,
     dice_weight: float = 0.5,
 ) -> torch.Tensor:

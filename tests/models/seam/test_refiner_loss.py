@@ -65,6 +65,6 @@ def test_edge_weight_makes_an_edge_error_cost_more_than_one_inside() -> None:
 def test_unknown_dice_mode_is_refused() -> None:
     t = _strips([8])
     with pytest.raises(ValueError, match="dice"):
-        refiner_loss(_logits(t), t, dice="pixel")
+        refiner_loss(_logits(t), t, dice="pixel")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="refiner_dice"):
         TrainConfig(refiner_dice="pixel")
