@@ -68,9 +68,13 @@ INFERENCE_DEFAULTS: dict[str, Any] = {
     #   scales 1 and 0.7     0.779 / 0.958      scales 0.8 and 0.6     0.806 / 0.967
     #   scales 0.8 and 0.65  0.811 / 0.969      scales 0.7 and 0.55    0.810 / 0.967
     #   (the stage-5 refiner at 1 and 0.7 on the same seven sets: 0.736 / 0.957)
+    # With the stage-12 refiner, four scales instead of two (each map's edge noise averages
+    # out), AP90 with [0.8, 0.65] -> [0.8, 0.72, 0.65, 0.58]: 300 fresh images (seeds 5151,
+    # 5252) 0.814 / 0.730 -> 0.836 / 0.740, mean IoU 0.933 / 0.923 -> 0.933 / 0.924; six
+    # scales 0.85-0.6 0.824 / 0.749, four mirrored (refine_flips 2) 0.821 / 0.749; ~+25 ms
     # refine_flips: 1 = off, 2 = the crop mirrored across the seam too, 3 = and along it
     "refine_flips": 1,
-    "refine_scales": [0.8, 0.65],
+    "refine_scales": [0.8, 0.72, 0.65, 0.58],
     # the first pass (along the detector's rough axis) zoomed the same way. 0.8 instead of 1 with
     # the stage-6 refiner (trained at 0.55-1.1): the same AP on tuning 404, validation, bench,
     # alt 31 and 41; camera variants (bench_segment_camera) white-balance cast and monochrome
@@ -315,7 +319,7 @@ class SeamSegmenter:
         rcfg = RefinerConfig(**cfg.get("refiner", {}))
         refiner = None
         if ckpt.get("refiner"):
-            refiner = RefinerNet(rcfg.base_channels, rcfg.strip_context)
+            refiner = RefinerNet.from_config(rcfg)
             load_state_checked(refiner, ckpt["refiner"], path, "refiner")
         int8 = ckpt.get("refiner_int8") if refiner is not None else None
         return cls(detector, refiner, rcfg, cfg.get("inference"), device, refiner_int8=int8)

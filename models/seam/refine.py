@@ -51,6 +51,16 @@ class RefinerConfig:
     # 0.807, alt 41 0.915 -> 0.932, fresh 200 (seed 9090) AP50 0.990 -> 1.000, 0 of 33
     # negatives flagged (1); +2 ms an image
     strip_context: bool = False
+    # a residual block at full resolution after the last decoder level (``FullResBlock``):
+    # where the strip's edges are placed. Why: after stage 11 the refiner's loss on unseen
+    # images equals its loss on its training images (0.147 fresh 9090 vs 0.161 train, the
+    # same crops without augmentation), so it underfits, and its masks regress to a typical
+    # width: strips under 10 px come out 0.35 px too wide on average, those from 14 px 0.13 px
+    # too narrow (fresh 9090), while the full-resolution path had two convolutions. Stage 12
+    # (50 min from stage 11 with it; the same last-pass scales), that loss 0.147 -> 0.144
+    # (train 0.161 -> 0.158), AP90 on 300 fresh images (seeds 5151, 5252) 0.789 / 0.732 ->
+    # 0.814 / 0.730, fresh 200 (seed 9090) 0.786 -> 0.822
+    full_res_block: bool = False
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -93,17 +103,42 @@ class StripContext(nn.Module):
         return x + self.mix(row)
 
 
+class FullResBlock(nn.Module):
+    """A residual block over the last decoder level and the stem's features, at full
+    resolution: two 3x3 convolutions more where the strip's edges are decided (what it
+    measured: ``RefinerConfig.full_res_block``). The last conv starts at zero, so a refiner
+    grown with it computes what it did."""
+
+    def __init__(self, channels: int) -> None:
+        super().__init__()
+        self.body = nn.Sequential(
+            nn.Conv2d(2 * channels, channels, 3, padding=1, bias=False),
+            nn.BatchNorm2d(channels),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(channels, channels, 3, padding=1),
+        )
+        nn.init.zeros_(self.body[-1].weight)
+        nn.init.zeros_(self.body[-1].bias)
+
+    def forward(self, d1: torch.Tensor, e1: torch.Tensor) -> torch.Tensor:
+        return torch.relu(d1 + self.body(torch.cat([d1, e1], 1)))
+
+
 class RefinerNet(nn.Module):
     """A four-level U-Net: uint8-range BGR FloatTensor[B, 3, H, W] → logits FloatTensor[B, 1, H, W].
 
     H and W must be multiples of 8. The full-resolution level has a single conv each way
     (it is the expensive one) and the deeper levels carry the context; ``strip_context`` adds
-    a ``StripContext`` after the bottleneck and the first decoder level.
+    a ``StripContext`` after the bottleneck and the first decoder level, ``full_res_block`` a
+    ``FullResBlock`` before the head.
     """
 
-    def __init__(self, base_channels: int = 16, strip_context: bool = False) -> None:
+    def __init__(
+        self, base_channels: int = 16, strip_context: bool = False, full_res_block: bool = False
+    ) -> None:
         super().__init__()
         b = base_channels
+        self.fine = FullResBlock(b) if full_res_block else None
         self.strip4 = StripContext(6 * b) if strip_context else None
         self.strip3 = StripContext(4 * b) if strip_context else None
         self.stem = nn.Sequential(
@@ -136,7 +171,25 @@ class RefinerNet(nn.Module):
             d3 = self.strip3(d3)
         d2 = self.dec2(torch.cat([F.interpolate(d3, scale_factor=2.0), e2], 1))
         d1 = self.dec1(torch.cat([F.interpolate(d2, scale_factor=2.0), e1], 1))
+        if self.fine is not None:
+            d1 = self.fine(d1, e1)
         return self.head(d1)
+
+    @classmethod
+    def from_config(cls, cfg: RefinerConfig) -> RefinerNet:
+        return cls(cfg.base_channels, cfg.strip_context, cfg.full_res_block)
+
+    @staticmethod
+    def grown_parts(cfg: RefinerConfig, file_cfg: dict[str, object]) -> tuple[str, ...]:
+        """Prefixes of the parameters a refiner built from ``cfg`` has and one built from a
+        file's config ``file_cfg`` lacks: the parts a training run grows (they start as
+        identities)."""
+        parts = []
+        if cfg.strip_context and not file_cfg.get("strip_context"):
+            parts.append("strip")
+        if cfg.full_res_block and not file_cfg.get("full_res_block"):
+            parts.append("fine.")
+        return tuple(parts)
 
 
 # ----------------------------------------------------------------------------- geometry
@@ -485,7 +538,7 @@ def line_axes(image: np.ndarray, *, min_length: float = 60.0, max_lines: int = 2
 
 NO_SEAM_HINT_P = 0.6
 # training crops' scales (image px per crop px), log-uniform; inference's first pass looks at
-# 0.8 (inference.first_pass_scale), its last at 0.8 and 0.65 (inference.refine_scales)
+# 0.8 (inference.first_pass_scale), its last at 0.8-0.58 (inference.refine_scales)
 TRAIN_SCALE_RANGE = (0.55, 1.1)
 NO_SEAM_LINE_P = 0.8
 

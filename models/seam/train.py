@@ -94,7 +94,7 @@ class TrainConfig(Config):
     mine_minutes: float = Field(15.0, ge=0.0)
     # the refiner's crops are sampled at along_step x s image px per column (and s px per row),
     # s log-uniform in this range: it covers the rough mask's scale error and inference's zoomed
-    # views (first_pass_scale 0.8, refine_scales 0.8 and 0.65). Stages 1-5 of the
+    # views (first_pass_scale 0.8, refine_scales 0.8-0.58). Stages 1-5 of the
     # shipped model were trained at 0.75-1.35 (their configs say so), stage 6 at this default
     refiner_scale_range: tuple[float, float] = TRAIN_SCALE_RANGE
     # the refiner's loss (refine.refiner_loss): Dice over the batch or per crop, its weight,
@@ -301,7 +301,7 @@ class Trainer:
                     )
                 if init_ckpt.get("config"):  # the architecture's shape comes from the file
                     model_cfg["detector"] = init_ckpt["config"].get("detector", {})
-                    # the config may grow the refiner (strip_context) where the file is silent
+                    # the config may grow the refiner (strip_context, full_res_block) where the file is silent
                     model_cfg["refiner"] = {
                         **model_cfg["refiner"],
                         **init_ckpt["config"].get("refiner", {}),
@@ -315,19 +315,19 @@ class Trainer:
         self.rng = np.random.default_rng(cfg.seed + 1000 * self.rank)
         self.detector = build_segmenter(architecture=self.architecture, **model_cfg["detector"])
         self.refiner_cfg = RefinerConfig(**model_cfg["refiner"])
-        self.refiner = RefinerNet(self.refiner_cfg.base_channels, self.refiner_cfg.strip_context)
+        self.refiner = RefinerNet.from_config(self.refiner_cfg)
         lr_scale = 1.0
         if init_ckpt is not None:
             load_state_checked(self.detector, init_ckpt["model"], init, "model")
             if init_ckpt.get("refiner"):
                 file_refiner = (init_ckpt.get("config") or {}).get("refiner", {})
-                grown = self.refiner_cfg.strip_context and not file_refiner.get("strip_context")
+                grown = RefinerNet.grown_parts(self.refiner_cfg, file_refiner)
                 load_state_checked(
                     self.refiner,
                     init_ckpt["refiner"],
                     init,
                     "refiner",
-                    may_lack=("strip",) if grown else (),
+                    may_lack=grown,
                 )
             lr_scale = cfg.init_lr_scale
         self.lr_scale = lr_scale

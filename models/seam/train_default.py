@@ -41,6 +41,9 @@ stopped (training resumes from its checkpoint):
 3j. stage 11: configs/train_seam_refiner_crop_dice.yaml (stage 10's recipe with the refiner's
    loss changed: a Dice per crop at weight 1, BCE weighted at the seam's edges) from stage
    10's weights for ``--stage11-minutes`` on the same images; ``--stage11-minutes 0`` skips it;
+3k. stage 12: configs/train_seam_refiner_fine.yaml (stage 11's recipe, the refiner grown a
+   residual block at full resolution, ``refine.FullResBlock``) from stage 11's weights for
+   ``--stage12-minutes`` on the same images; ``--stage12-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -73,6 +76,7 @@ CONFIG_STAGE8 = REPO / "configs" / "train_seam_refiner_restyle_finish.yaml"
 CONFIG_STAGE9 = REPO / "configs" / "train_seam_refiner_even.yaml"
 CONFIG_STAGE10 = REPO / "configs" / "train_seam_refiner_strip.yaml"
 CONFIG_STAGE11 = REPO / "configs" / "train_seam_refiner_crop_dice.yaml"
+CONFIG_STAGE12 = REPO / "configs" / "train_seam_refiner_fine.yaml"
 HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
 HARD2_MIX = {"negative_fraction": 0.3, "partly_cleaned_fraction": 0.5}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
@@ -171,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stage9-minutes", type=float, default=40.0)
     parser.add_argument("--stage10-minutes", type=float, default=40.0)
     parser.add_argument("--stage11-minutes", type=float, default=55.0)
+    parser.add_argument("--stage12-minutes", type=float, default=50.0)
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -278,6 +283,7 @@ def main(argv: list[str] | None = None) -> int:
         (9, CONFIG_STAGE9, args.stage9_minutes),
         (10, CONFIG_STAGE10, args.stage10_minutes),
         (11, CONFIG_STAGE11, args.stage11_minutes),
+        (12, CONFIG_STAGE12, args.stage12_minutes),
     ):
         if minutes > 0:
             restyle_sets = stage6_sets or [data.get("train2", data["train"])]
@@ -344,7 +350,7 @@ def main(argv: list[str] | None = None) -> int:
                 "sets": [str(p.relative_to(args.out)) for p in stage6_sets],
                 "config": str(CONFIG_STAGE6.relative_to(REPO)),
             },
-            "refiner_stages_7_11": {
+            "refiner_stages_7_12": {
                 "sets": [str(p.relative_to(args.out)) for p in restyle_sets],
                 "configs": restyle_configs,
             },
@@ -361,7 +367,8 @@ def main(argv: list[str] | None = None) -> int:
         + args.stage8_minutes
         + args.stage9_minutes
         + args.stage10_minutes
-        + args.stage11_minutes,
+        + args.stage11_minutes
+        + args.stage12_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")

@@ -18,9 +18,9 @@ from models.seam.refine import RefinerConfig, RefinerNet
 pytest.importorskip("onnxruntime")
 
 
-def _refiner(strip_context: bool = False) -> RefinerNet:
+def _refiner(strip_context: bool = False, full_res_block: bool = False) -> RefinerNet:
     torch.manual_seed(0)
-    net = RefinerNet(8, strip_context=strip_context)
+    net = RefinerNet(8, strip_context=strip_context, full_res_block=full_res_block)
     # non-trivial batch-norm statistics, so the export must carry them
     with torch.no_grad():
         for m in net.modules():
@@ -30,15 +30,17 @@ def _refiner(strip_context: bool = False) -> RefinerNet:
         for strip in (net.strip4, net.strip3):  # off zero, so the row context counts
             if strip is not None:
                 strip.mix[-1].weight.normal_(0, 0.1)
+        if net.fine is not None:
+            net.fine.body[-1].weight.normal_(0, 0.1)
     return net.eval()
 
 
-@pytest.mark.parametrize("strip_context", [False, True])
+@pytest.mark.parametrize("grown", [(False, False), (True, False), (True, True)])
 @pytest.mark.parametrize("shape", [(96, 128), (64, 384), (96, 48)])
-def test_onnx_refiner_matches_torch(shape: tuple[int, int], strip_context: bool) -> None:
+def test_onnx_refiner_matches_torch(shape: tuple[int, int], grown: tuple[bool, bool]) -> None:
     from models.seam.onnx_runtime import OnnxRefiner
 
-    net = _refiner(strip_context)
+    net = _refiner(*grown)
     runner = OnnxRefiner(net, threads=1)
     x = torch.rand(2, 3, *shape) * 255
     with torch.no_grad():
@@ -145,12 +147,12 @@ def _crops(n: int = 24) -> np.ndarray:
     return crops
 
 
-@pytest.mark.parametrize("strip_context", [False, True])
-def test_int8_refiner_follows_float32(strip_context: bool) -> None:
+@pytest.mark.parametrize("grown", [(False, False), (True, False), (True, True)])
+def test_int8_refiner_follows_float32(grown: tuple[bool, bool]) -> None:
     """The int8 export, calibrated on crops, gives the float32 refiner's masks on them."""
     from models.seam.onnx_runtime import OnnxRefiner, quantize_refiner
 
-    net = _refiner(strip_context)
+    net = _refiner(*grown)
     crops = _crops()
     int8 = OnnxRefiner(net, threads=1, int8=quantize_refiner(net, crops))
     assert int8.int8

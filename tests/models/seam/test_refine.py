@@ -110,6 +110,27 @@ def test_strip_context_starts_as_the_refiner_it_grows_from() -> None:
         assert torch.equal(grown(x), base(x))
 
 
+def test_full_res_block_starts_as_the_refiner_it_grows_from() -> None:
+    from models.seam.refine import RefinerConfig
+
+    torch.manual_seed(0)
+    base = RefinerNet(8, strip_context=True).eval()
+    grown = RefinerNet(8, strip_context=True, full_res_block=True).eval()
+    parts = RefinerNet.grown_parts(
+        RefinerConfig(strip_context=True, full_res_block=True), {"strip_context": True}
+    )
+    assert parts == ("fine.",)
+    with pytest.raises(InputError, match="missing"):
+        load_state_checked(grown, base.state_dict(), "base.pt", "refiner")
+    load_state_checked(grown, base.state_dict(), "base.pt", "refiner", may_lack=parts)
+    x = torch.rand(1, 3, 96, 384) * 255
+    with torch.no_grad():
+        assert torch.equal(grown(x), base(x))
+        for p in grown.fine.body[-1].parameters():
+            p.normal_(0, 0.3)
+        assert not torch.allclose(grown(x), base(x))
+
+
 def test_strip_context_carries_a_row_along_the_whole_crop() -> None:
     # what lies at one end of a crop row reaches the other end only through the row context:
     # the plain U-Net's window is far shorter than 384 columns

@@ -24,8 +24,12 @@ def test_manifest_names_the_shipped_file() -> None:
     assert ckpt["config"]["inference"]["score_threshold"] == pytest.approx(
         manifest["score_threshold"]
     )
-    # the refiner is built as the file says it was trained (stage 10: with row context)
+    # the refiner is built as the file says it was trained (stage 10: with row context;
+    # stage 12: with a full-resolution block)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
     assert seg.refiner is not None
-    stored = ckpt["config"].get("refiner", {}).get("strip_context", False)
-    assert (seg.refiner.strip4 is not None) == stored == seg.refiner_cfg.strip_context
+    stored = ckpt["config"].get("refiner", {})
+    strip = stored.get("strip_context", False)
+    assert (seg.refiner.strip4 is not None) == strip == seg.refiner_cfg.strip_context
+    fine = stored.get("full_res_block", False)
+    assert (seg.refiner.fine is not None) == fine == seg.refiner_cfg.full_res_block

@@ -48,5 +48,11 @@ def test_stage_11_trains_the_refiner_with_a_dice_per_crop() -> None:
     assert cfg.refiner == {"strip_context": True} and cfg.refiner_fraction == 1.0
 
 
+def test_stage_12_grows_a_full_resolution_block() -> None:
+    cfg = load_config(train_default.CONFIG_STAGE12, TrainConfig)
+    assert cfg.refiner == {"strip_context": True, "full_res_block": True}
+    assert cfg.refiner_dice == "crop" and cfg.refiner_fraction == 1.0
+
+
 def test_stage_9_draws_straight_even_seams() -> None:
     assert load_config(train_default.CONFIG_STAGE9, TrainConfig).augment["redraw_even_p"] > 0
