@@ -301,7 +301,8 @@ class Trainer:
                     )
                 if init_ckpt.get("config"):  # the architecture's shape comes from the file
                     model_cfg["detector"] = init_ckpt["config"].get("detector", {})
-                    # the config may grow the refiner (strip_context, full_res_block) where the file is silent
+                    # the config may grow the refiner (strip_context, full_res_block) where
+                    # the file is silent
                     model_cfg["refiner"] = {
                         **model_cfg["refiner"],
                         **init_ckpt["config"].get("refiner", {}),

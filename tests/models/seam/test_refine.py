@@ -111,8 +111,6 @@ def test_strip_context_starts_as_the_refiner_it_grows_from() -> None:
 
 
 def test_full_res_block_starts_as_the_refiner_it_grows_from() -> None:
-    from models.seam.refine import RefinerConfig
-
     torch.manual_seed(0)
     base = RefinerNet(8, strip_context=True).eval()
     grown = RefinerNet(8, strip_context=True, full_res_block=True).eval()
