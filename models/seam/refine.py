@@ -61,6 +61,17 @@ class RefinerConfig:
     # (train 0.161 -> 0.158), AP90 on 300 fresh images (seeds 5151, 5252) 0.789 / 0.732 ->
     # 0.814 / 0.730, fresh 200 (seed 9090) 0.786 -> 0.822
     full_res_block: bool = False
+    # each crop row's mean and max over a window along it (``LocalStripContext``, 40-80 image
+    # px), added after the row context at the same two levels. Why: the row context sums up
+    # the whole crop, so where a pass cut part of the seam away the rest of the strip tells
+    # the cut stretch it is seam: on partly cleaned seams (fresh 200 + 300 more, stage 12)
+    # 45 % of the wrong pixels lie more than 1.5 px from the truth's edge (knife traces called
+    # seam, slivers beside them missed), against 10 % on whole seams. Stage 13 (52 min from
+    # stage 12 with it and two sets rich in partly cleaned corners), AP90 stage 12 -> 13 on
+    # 500 fresh images (seeds 9090, 5151, 5252) 0.842 / 0.836 / 0.740 -> 0.842 / 0.835 /
+    # 0.798 (partly cleaned 0.30 / 0.22 / 0.29 -> 0.32 / 0.22 / 0.42), held-out renderer
+    # zero-shot AP50 0.930 -> 0.959
+    local_context: bool = False
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -103,6 +114,38 @@ class StripContext(nn.Module):
         return x + self.mix(row)
 
 
+class LocalStripContext(nn.Module):
+    """``StripContext`` over a window of ``window`` columns instead of the whole row: what the
+    strip looks like nearby, so a stretch that differs from the rest (cut away, broken) can say
+    so (what it measured: ``RefinerConfig.local_context``). The last conv starts at zero, so a
+    refiner grown with it computes what it did."""
+
+    def __init__(self, channels: int, window: int) -> None:
+        super().__init__()
+        if window < 3 or window % 2 == 0:
+            raise ValueError(f"LocalStripContext window: expected an odd number >= 3, got {window}")
+        self.window = window
+        self.mix = nn.Sequential(
+            nn.Conv2d(2 * channels, channels, (3, 1), padding=(1, 0)),
+            nn.ReLU(inplace=True),
+            nn.Conv2d(channels, channels, 1),
+        )
+        nn.init.zeros_(self.mix[-1].weight)
+        nn.init.zeros_(self.mix[-1].bias)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        k, pad = (1, self.window), (0, self.window // 2)
+        mean = F.avg_pool2d(x, k, stride=1, padding=pad, count_include_pad=False)
+        peak = F.max_pool2d(x, k, stride=1, padding=pad)
+        return x + self.mix(torch.cat([mean, peak], 1))
+
+
+# LocalStripContext windows (columns) at the bottleneck (8 crop columns each) and the first
+# decoder level (4 each): 40 and 36 crop columns, 80 and 72 image px at the first passes'
+# scale, 42-64 image px at the last pass's (0.8-0.58)
+LOCAL_WINDOWS = (5, 9)
+
+
 class FullResBlock(nn.Module):
     """A residual block over the last decoder level and the stem's features, at full
     resolution: two 3x3 convolutions more where the strip's edges are decided (what it
@@ -129,16 +172,23 @@ class RefinerNet(nn.Module):
 
     H and W must be multiples of 8. The full-resolution level has a single conv each way
     (it is the expensive one) and the deeper levels carry the context; ``strip_context`` adds
-    a ``StripContext`` after the bottleneck and the first decoder level, ``full_res_block`` a
-    ``FullResBlock`` before the head.
+    a ``StripContext`` after the bottleneck and the first decoder level, ``local_context`` a
+    ``LocalStripContext`` after each of those, ``full_res_block`` a ``FullResBlock`` before
+    the head.
     """
 
     def __init__(
-        self, base_channels: int = 16, strip_context: bool = False, full_res_block: bool = False
+        self,
+        base_channels: int = 16,
+        strip_context: bool = False,
+        full_res_block: bool = False,
+        local_context: bool = False,
     ) -> None:
         super().__init__()
         b = base_channels
         self.fine = FullResBlock(b) if full_res_block else None
+        self.local4 = LocalStripContext(6 * b, LOCAL_WINDOWS[0]) if local_context else None
+        self.local3 = LocalStripContext(4 * b, LOCAL_WINDOWS[1]) if local_context else None
         self.strip4 = StripContext(6 * b) if strip_context else None
         self.strip3 = StripContext(4 * b) if strip_context else None
         self.stem = nn.Sequential(
@@ -166,9 +216,13 @@ class RefinerNet(nn.Module):
         e4 = self.enc4(F.max_pool2d(e3, 2))
         if self.strip4 is not None:
             e4 = self.strip4(e4)
+        if self.local4 is not None:
+            e4 = self.local4(e4)
         d3 = self.dec3(torch.cat([F.interpolate(e4, scale_factor=2.0), e3], 1))
         if self.strip3 is not None:
             d3 = self.strip3(d3)
+        if self.local3 is not None:
+            d3 = self.local3(d3)
         d2 = self.dec2(torch.cat([F.interpolate(d3, scale_factor=2.0), e2], 1))
         d1 = self.dec1(torch.cat([F.interpolate(d2, scale_factor=2.0), e1], 1))
         if self.fine is not None:
@@ -177,7 +231,7 @@ class RefinerNet(nn.Module):
 
     @classmethod
     def from_config(cls, cfg: RefinerConfig) -> RefinerNet:
-        return cls(cfg.base_channels, cfg.strip_context, cfg.full_res_block)
+        return cls(cfg.base_channels, cfg.strip_context, cfg.full_res_block, cfg.local_context)
 
     @staticmethod
     def grown_parts(cfg: RefinerConfig, file_cfg: dict[str, object]) -> tuple[str, ...]:
@@ -189,6 +243,8 @@ class RefinerNet(nn.Module):
             parts.append("strip")
         if cfg.full_res_block and not file_cfg.get("full_res_block"):
             parts.append("fine.")
+        if cfg.local_context and not file_cfg.get("local_context"):
+            parts.append("local")
         return tuple(parts)
 
 

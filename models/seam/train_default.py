@@ -44,6 +44,10 @@ stopped (training resumes from its checkpoint):
 3k. stage 12: configs/train_seam_refiner_fine.yaml (stage 11's recipe, the refiner grown a
    residual block at full resolution, ``refine.FullResBlock``) from stage 11's weights for
    ``--stage12-minutes`` on the same images; ``--stage12-minutes 0`` skips it;
+3l. stage 13: configs/train_seam_refiner_local.yaml (stage 12's recipe, the refiner grown a
+   windowed row context, ``refine.LocalStripContext``) from stage 12's weights for
+   ``--stage13-minutes`` on the same images plus two sets of ``--partly-n`` images rich in
+   corners seen after an imperfect pass; ``--stage13-minutes 0`` skips it;
 4. evaluation on the test set: the full model and, to show what each stage adds, the detector's
    own masks and a single refinement pass;
 5. models/weights/seam.pt (float16, no optimizer state) and seam.json (the manifest).
@@ -77,8 +81,10 @@ CONFIG_STAGE9 = REPO / "configs" / "train_seam_refiner_even.yaml"
 CONFIG_STAGE10 = REPO / "configs" / "train_seam_refiner_strip.yaml"
 CONFIG_STAGE11 = REPO / "configs" / "train_seam_refiner_crop_dice.yaml"
 CONFIG_STAGE12 = REPO / "configs" / "train_seam_refiner_fine.yaml"
+CONFIG_STAGE13 = REPO / "configs" / "train_seam_refiner_local.yaml"
 HARD_MIX = {"negative_fraction": 0.35, "partly_cleaned_fraction": 0.45}
 HARD2_MIX = {"negative_fraction": 0.3, "partly_cleaned_fraction": 0.5}
+PARTLY_MIX = {"negative_fraction": 0.1, "partly_cleaned_fraction": 0.7}
 GENERATOR = "datasets.synthetic.wrist_set.write_wrist_set"
 ALT_GENERATOR = "datasets.synthetic.alt_wrist.write_alt_wrist_set"
 ALT_TUNE_SEED, ALT_TEST_SEED = 41, 31  # 60 images each
@@ -176,6 +182,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--stage10-minutes", type=float, default=40.0)
     parser.add_argument("--stage11-minutes", type=float, default=55.0)
     parser.add_argument("--stage12-minutes", type=float, default=50.0)
+    parser.add_argument("--stage13-minutes", type=float, default=52.0)
+    parser.add_argument("--partly-n", type=int, default=150, help="stage 13: images per set")
+    parser.add_argument("--partly-seeds", type=int, nargs=2, default=[7070, 7171])
     parser.add_argument("--train-seed", type=int, default=101)
     parser.add_argument("--val-n", type=int, default=30)
     parser.add_argument("--val-seed", type=int, default=202)
@@ -292,6 +301,17 @@ def main(argv: list[str] | None = None) -> int:
             _stage(run_k, restyle_sets, config, minutes, run / "model.pt")
             stages_run.append({"config": restyle_configs[-1], "run": run_k})
             run = run_k
+    partly_sets: list[Path] = []
+    if args.stage13_minutes > 0:
+        partly_sets = [
+            make_set(root / f"partly{k}", args.partly_n, sd, PARTLY_MIX)
+            for k, sd in enumerate(args.partly_seeds)
+        ]
+        sets = (restyle_sets or [data.get("train2", data["train"])]) + partly_sets
+        run13 = args.out / "run13"
+        _stage(run13, sets, CONFIG_STAGE13, args.stage13_minutes, run / "model.pt")
+        stages_run.append({"config": str(CONFIG_STAGE13.relative_to(REPO)), "run": run13})
+        run = run13
     data["test"] = make_set(root / "test", args.test_n, args.test_seed)
     train_info = json.loads((run / "metrics.json").read_text())["train"]
     training_stages = [
@@ -354,6 +374,12 @@ def main(argv: list[str] | None = None) -> int:
                 "sets": [str(p.relative_to(args.out)) for p in restyle_sets],
                 "configs": restyle_configs,
             },
+            "partly_cleaned_stage13": {
+                "images": args.partly_n,
+                "seeds": list(args.partly_seeds),
+                **PARTLY_MIX,
+                "sets": [str(p.relative_to(args.out)) for p in partly_sets],
+            },
             "val": {"images": args.val_n, "seed": args.val_seed},
             "test": {"images": args.test_n, "seed": args.test_seed},
         },
@@ -368,7 +394,8 @@ def main(argv: list[str] | None = None) -> int:
         + args.stage9_minutes
         + args.stage10_minutes
         + args.stage11_minutes
-        + args.stage12_minutes,
+        + args.stage12_minutes
+        + args.stage13_minutes,
         "device": val_metrics["train"]["device"],
         "steps": {
             k: sum(int(st["steps"][k]) for st in training_stages) for k in ("detector", "refiner")

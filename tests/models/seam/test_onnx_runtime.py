@@ -18,16 +18,19 @@ from models.seam.refine import RefinerConfig, RefinerNet
 pytest.importorskip("onnxruntime")
 
 
-def _refiner(strip_context: bool = False, full_res_block: bool = False) -> RefinerNet:
+def _refiner(
+    strip_context: bool = False, full_res_block: bool = False, local_context: bool = False
+) -> RefinerNet:
     torch.manual_seed(0)
-    net = RefinerNet(8, strip_context=strip_context, full_res_block=full_res_block)
+    net = RefinerNet(8, strip_context, full_res_block, local_context)
     # non-trivial batch-norm statistics, so the export must carry them
     with torch.no_grad():
         for m in net.modules():
             if isinstance(m, torch.nn.BatchNorm2d):
                 m.running_mean.uniform_(-0.5, 0.5)
                 m.running_var.uniform_(0.5, 2.0)
-        for strip in (net.strip4, net.strip3):  # off zero, so the row context counts
+        # off zero, so the row contexts count
+        for strip in (net.strip4, net.strip3, net.local4, net.local3):
             if strip is not None:
                 strip.mix[-1].weight.normal_(0, 0.1)
         if net.fine is not None:
@@ -35,9 +38,12 @@ def _refiner(strip_context: bool = False, full_res_block: bool = False) -> Refin
     return net.eval()
 
 
-@pytest.mark.parametrize("grown", [(False, False), (True, False), (True, True)])
+GROWN = [(False, False, False), (True, False, False), (True, True, False), (True, True, True)]
+
+
+@pytest.mark.parametrize("grown", GROWN)
 @pytest.mark.parametrize("shape", [(96, 128), (64, 384), (96, 48)])
-def test_onnx_refiner_matches_torch(shape: tuple[int, int], grown: tuple[bool, bool]) -> None:
+def test_onnx_refiner_matches_torch(shape: tuple[int, int], grown: tuple[bool, bool, bool]) -> None:
     from models.seam.onnx_runtime import OnnxRefiner
 
     net = _refiner(*grown)
@@ -147,8 +153,8 @@ def _crops(n: int = 24) -> np.ndarray:
     return crops
 
 
-@pytest.mark.parametrize("grown", [(False, False), (True, False), (True, True)])
-def test_int8_refiner_follows_float32(grown: tuple[bool, bool]) -> None:
+@pytest.mark.parametrize("grown", GROWN)
+def test_int8_refiner_follows_float32(grown: tuple[bool, bool, bool]) -> None:
     """The int8 export, calibrated on crops, gives the float32 refiner's masks on them."""
     from models.seam.onnx_runtime import OnnxRefiner, quantize_refiner
 

@@ -129,6 +129,46 @@ def test_full_res_block_starts_as_the_refiner_it_grows_from() -> None:
         assert not torch.allclose(grown(x), base(x))
 
 
+def test_local_context_starts_as_the_refiner_it_grows_from() -> None:
+    torch.manual_seed(0)
+    base = RefinerNet(8, strip_context=True, full_res_block=True).eval()
+    grown = RefinerNet(8, strip_context=True, full_res_block=True, local_context=True).eval()
+    parts = RefinerNet.grown_parts(
+        RefinerConfig(strip_context=True, full_res_block=True, local_context=True),
+        {"strip_context": True, "full_res_block": True},
+    )
+    assert parts == ("local",)
+    with pytest.raises(InputError, match="missing"):
+        load_state_checked(grown, base.state_dict(), "base.pt", "refiner")
+    load_state_checked(grown, base.state_dict(), "base.pt", "refiner", may_lack=parts)
+    x = torch.rand(1, 3, 96, 384) * 255
+    with torch.no_grad():
+        assert torch.equal(grown(x), base(x))
+        for m in (grown.local4, grown.local3):
+            m.mix[-1].weight.normal_(0, 0.3)
+        assert not torch.allclose(grown(x), base(x))
+
+
+def test_local_context_sees_only_its_window_along_the_row() -> None:
+    # unlike the row context, a change at one end of a 384-column crop does not reach the
+    # other end through the windowed one
+    from models.seam.refine import LocalStripContext
+
+    torch.manual_seed(0)
+    ctx = LocalStripContext(4, 5).eval()
+    with torch.no_grad():
+        ctx.mix[-1].weight.normal_(0, 0.5)
+        x = torch.rand(1, 4, 6, 48)
+        y = x.clone()
+        y[..., :4] += 3.0
+        a, b = ctx(x), ctx(y)
+    # columns 4-5 see the changed 0-3 only through the window (half of 5 wide), 6 on do not
+    assert not torch.allclose(a[..., 4:6], b[..., 4:6])
+    assert torch.equal(a[..., 6:], b[..., 6:])
+    with pytest.raises(ValueError, match="odd"):
+        LocalStripContext(4, 4)
+
+
 def test_strip_context_carries_a_row_along_the_whole_crop() -> None:
     # what lies at one end of a crop row reaches the other end only through the row context:
     # the plain U-Net's window is far shorter than 384 columns

@@ -25,7 +25,7 @@ def test_manifest_names_the_shipped_file() -> None:
         manifest["score_threshold"]
     )
     # the refiner is built as the file says it was trained (stage 10: with row context;
-    # stage 12: with a full-resolution block)
+    # stage 12: with a full-resolution block; stage 13: with a windowed row context)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
     assert seg.refiner is not None
     stored = ckpt["config"].get("refiner", {})
@@ -33,3 +33,5 @@ def test_manifest_names_the_shipped_file() -> None:
     assert (seg.refiner.strip4 is not None) == strip == seg.refiner_cfg.strip_context
     fine = stored.get("full_res_block", False)
     assert (seg.refiner.fine is not None) == fine == seg.refiner_cfg.full_res_block
+    local = stored.get("local_context", False)
+    assert (seg.refiner.local4 is not None) == local == seg.refiner_cfg.local_context

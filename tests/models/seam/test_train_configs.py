@@ -54,5 +54,12 @@ def test_stage_12_grows_a_full_resolution_block() -> None:
     assert cfg.refiner_dice == "crop" and cfg.refiner_fraction == 1.0
 
 
+def test_stage_13_grows_a_windowed_row_context() -> None:
+    cfg = load_config(train_default.CONFIG_STAGE13, TrainConfig)
+    assert cfg.refiner == {"strip_context": True, "full_res_block": True, "local_context": True}
+    assert cfg.refiner_dice == "crop" and cfg.refiner_fraction == 1.0
+    assert train_default.PARTLY_MIX["partly_cleaned_fraction"] > 0.5
+
+
 def test_stage_9_draws_straight_even_seams() -> None:
     assert load_config(train_default.CONFIG_STAGE9, TrainConfig).augment["redraw_even_p"] > 0
