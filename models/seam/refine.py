@@ -88,6 +88,19 @@ def _block(cin: int, cout: int) -> nn.Sequential:
     )
 
 
+def _row_mix(channels: int) -> nn.Sequential:
+    """A row summary (mean and max: 2 x ``channels``) mixed across neighbouring rows back to
+    ``channels``; its last conv starts at zero, so a net grown with it computes what it did."""
+    mix = nn.Sequential(
+        nn.Conv2d(2 * channels, channels, (3, 1), padding=(1, 0)),
+        nn.ReLU(inplace=True),
+        nn.Conv2d(channels, channels, 1),
+    )
+    nn.init.zeros_(mix[-1].weight)
+    nn.init.zeros_(mix[-1].bias)
+    return mix
+
+
 class StripContext(nn.Module):
     """Adds to each feature what its crop row holds along the whole crop: the row's mean and
     max over the columns, mixed across neighbouring rows, broadcast back along the row.
@@ -101,13 +114,7 @@ class StripContext(nn.Module):
 
     def __init__(self, channels: int) -> None:
         super().__init__()
-        self.mix = nn.Sequential(
-            nn.Conv2d(2 * channels, channels, (3, 1), padding=(1, 0)),
-            nn.ReLU(inplace=True),
-            nn.Conv2d(channels, channels, 1),
-        )
-        nn.init.zeros_(self.mix[-1].weight)
-        nn.init.zeros_(self.mix[-1].bias)
+        self.mix = _row_mix(channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         row = torch.cat([x.mean(dim=3, keepdim=True), x.amax(dim=3, keepdim=True)], 1)
@@ -125,13 +132,7 @@ class LocalStripContext(nn.Module):
         if window < 3 or window % 2 == 0:
             raise ValueError(f"LocalStripContext window: expected an odd number >= 3, got {window}")
         self.window = window
-        self.mix = nn.Sequential(
-            nn.Conv2d(2 * channels, channels, (3, 1), padding=(1, 0)),
-            nn.ReLU(inplace=True),
-            nn.Conv2d(channels, channels, 1),
-        )
-        nn.init.zeros_(self.mix[-1].weight)
-        nn.init.zeros_(self.mix[-1].bias)
+        self.mix = _row_mix(channels)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         k, pad = (1, self.window), (0, self.window // 2)

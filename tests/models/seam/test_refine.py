@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -110,42 +111,39 @@ def test_strip_context_starts_as_the_refiner_it_grows_from() -> None:
         assert torch.equal(grown(x), base(x))
 
 
-def test_full_res_block_starts_as_the_refiner_it_grows_from() -> None:
+@pytest.mark.parametrize(
+    ("parent", "part", "prefix", "last_convs"),
+    [
+        # stage 12 grew the full-resolution block, stage 13 the windowed row context
+        ({"strip_context": True}, "full_res_block", "fine.", lambda n: [n.fine.body[-1]]),
+        (
+            {"strip_context": True, "full_res_block": True},
+            "local_context",
+            "local",
+            lambda n: [n.local4.mix[-1], n.local3.mix[-1]],
+        ),
+    ],
+)
+def test_a_grown_part_starts_as_the_refiner_it_grows_from(
+    parent: dict[str, bool],
+    part: str,
+    prefix: str,
+    last_convs: Callable[[RefinerNet], list[torch.nn.Conv2d]],
+) -> None:
     torch.manual_seed(0)
-    base = RefinerNet(8, strip_context=True).eval()
-    grown = RefinerNet(8, strip_context=True, full_res_block=True).eval()
-    parts = RefinerNet.grown_parts(
-        RefinerConfig(strip_context=True, full_res_block=True), {"strip_context": True}
-    )
-    assert parts == ("fine.",)
+    base = RefinerNet.from_config(RefinerConfig(**parent)).eval()
+    cfg = RefinerConfig(**parent, **{part: True})
+    grown = RefinerNet.from_config(cfg).eval()
+    parts = RefinerNet.grown_parts(cfg, parent)
+    assert parts == (prefix,)
     with pytest.raises(InputError, match="missing"):
         load_state_checked(grown, base.state_dict(), "base.pt", "refiner")
     load_state_checked(grown, base.state_dict(), "base.pt", "refiner", may_lack=parts)
     x = torch.rand(1, 3, 96, 384) * 255
     with torch.no_grad():
         assert torch.equal(grown(x), base(x))
-        for p in grown.fine.body[-1].parameters():
-            p.normal_(0, 0.3)
-        assert not torch.allclose(grown(x), base(x))
-
-
-def test_local_context_starts_as_the_refiner_it_grows_from() -> None:
-    torch.manual_seed(0)
-    base = RefinerNet(8, strip_context=True, full_res_block=True).eval()
-    grown = RefinerNet(8, strip_context=True, full_res_block=True, local_context=True).eval()
-    parts = RefinerNet.grown_parts(
-        RefinerConfig(strip_context=True, full_res_block=True, local_context=True),
-        {"strip_context": True, "full_res_block": True},
-    )
-    assert parts == ("local",)
-    with pytest.raises(InputError, match="missing"):
-        load_state_checked(grown, base.state_dict(), "base.pt", "refiner")
-    load_state_checked(grown, base.state_dict(), "base.pt", "refiner", may_lack=parts)
-    x = torch.rand(1, 3, 96, 384) * 255
-    with torch.no_grad():
-        assert torch.equal(grown(x), base(x))
-        for m in (grown.local4, grown.local3):
-            m.mix[-1].weight.normal_(0, 0.3)
+        for conv in last_convs(grown):
+            conv.weight.normal_(0, 0.3)
         assert not torch.allclose(grown(x), base(x))
 
 
