@@ -142,8 +142,8 @@ class LocalStripContext(nn.Module):
 
 
 # LocalStripContext windows (columns) at the bottleneck (8 crop columns each) and the first
-# decoder level (4 each): 40 and 36 crop columns, 80 and 72 image px at the first passes'
-# scale, 42-64 image px at the last pass's (0.8-0.58)
+# decoder level (4 each): 40 and 36 crop columns, 80 and 72 image px at scale 1 (the middle
+# passes), 42-64 image px at the last pass's scales (0.8-0.58)
 LOCAL_WINDOWS = (5, 9)
 
 
