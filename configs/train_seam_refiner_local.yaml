@@ -1,16 +1,17 @@
 # Refiner-only training from stage 12 with the refiner grown a windowed row context
 # (refine.LocalStripContext, refiner.local_context) and two sets rich in partly cleaned corners
 # added (make train-default: "partly0", "partly1"), otherwise stage 12's recipe
-# (configs/train_seam_refiner_fine.yaml). Why: on partly cleaned seams 45 % of the wrong pixels
+# (configs/train_seam_refiner_fine.yaml). Why: on partly cleaned seams 43 % of the wrong pixels
 # lie more than 1.5 px from the truth's edge (knife traces called seam, slivers beside them
-# missed; 10 % on whole seams), and the row context tells every stretch of the crop what the
+# missed; 12 % on whole seams), and the row context tells every stretch of the crop what the
 # whole strip holds; 22 minutes of stage 12's recipe with those sets alone left partly cleaned
 # seams' AP90 where it was (0.30). 52 minutes of this (14,332 refiner steps, 2 threads), stage
 # 12 -> 13, shipped with the threshold chosen again (0.776 -> 0.773): AP90 on 500 fresh images
 # (seeds 9090, 5151, 5252) 0.842 / 0.836 / 0.740 -> 0.842 / 0.835 / 0.798 (partly cleaned 0.30 /
 # 0.22 / 0.29 -> 0.32 / 0.22 / 0.42); the bench's 77001 0.881 -> 0.901; test 303 0.769 -> 0.792;
 # alt 41 0.980 -> 0.960; the held-out renderer zero-shot AP50 0.930 -> 0.959 (AP90 0.719 ->
-# 0.742); the 15-minute fine-tune gate 1.000 / 0.959 / 0.879 and 1.000 / 0.970 / 0.810.
+# 0.742); the 15-minute fine-tune gate 1.000 / 0.959 / 0.879, 1.000 / 0.970 / 0.810 and
+# 1.000 / 0.970 / 0.870.
 architecture: mobilenet_v3_fpn_cpu
 seed: 19
 batch_size: 4

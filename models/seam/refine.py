@@ -65,8 +65,8 @@ class RefinerConfig:
     # px), added after the row context at the same two levels. Why: the row context sums up
     # the whole crop, so where a pass cut part of the seam away the rest of the strip tells
     # the cut stretch it is seam: on partly cleaned seams (fresh 200 + 300 more, stage 12)
-    # 45 % of the wrong pixels lie more than 1.5 px from the truth's edge (knife traces called
-    # seam, slivers beside them missed), against 10 % on whole seams. Stage 13 (52 min from
+    # 43 % of the wrong pixels lie more than 1.5 px from the truth's edge (knife traces called
+    # seam, slivers beside them missed), against 12 % on whole seams. Stage 13 (52 min from
     # stage 12 with it and two sets rich in partly cleaned corners), AP90 stage 12 -> 13 on
     # 500 fresh images (seeds 9090, 5151, 5252) 0.842 / 0.836 / 0.740 -> 0.842 / 0.835 /
     # 0.798 (partly cleaned 0.30 / 0.22 / 0.29 -> 0.32 / 0.22 / 0.42), held-out renderer
