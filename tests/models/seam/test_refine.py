@@ -99,22 +99,11 @@ def test_training_crop_samples_within_its_scale_range() -> None:
     assert rows_covered(1.0) == pytest.approx(10.0, abs=1.5)
 
 
-def test_strip_context_starts_as_the_refiner_it_grows_from() -> None:
-    torch.manual_seed(0)
-    base = RefinerNet(8).eval()
-    grown = RefinerNet(8, strip_context=True).eval()
-    with pytest.raises(InputError, match="missing"):
-        load_state_checked(grown, base.state_dict(), "base.pt", "refiner")
-    load_state_checked(grown, base.state_dict(), "base.pt", "refiner", may_lack=("strip",))
-    x = torch.rand(1, 3, 96, 384) * 255
-    with torch.no_grad():
-        assert torch.equal(grown(x), base(x))
-
-
 @pytest.mark.parametrize(
     ("parent", "part", "prefix", "last_convs"),
     [
-        # stage 12 grew the full-resolution block, stage 13 the windowed row context
+        # stage 10 grew the row context, 12 the full-resolution block, 13 the windowed context
+        ({}, "strip_context", "strip", lambda n: [n.strip4.mix[-1], n.strip3.mix[-1]]),
         ({"strip_context": True}, "full_res_block", "fine.", lambda n: [n.fine.body[-1]]),
         (
             {"strip_context": True, "full_res_block": True},
@@ -148,8 +137,8 @@ def test_a_grown_part_starts_as_the_refiner_it_grows_from(
 
 
 def test_local_context_sees_only_its_window_along_the_row() -> None:
-    # unlike the row context, a change at one end of a 384-column crop does not reach the
-    # other end through the windowed one
+    # unlike the row context, a change at one end of a crop row reaches only half a window
+    # further along it through the windowed one
     from models.seam.refine import LocalStripContext
 
     torch.manual_seed(0)
