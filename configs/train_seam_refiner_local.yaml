@@ -12,6 +12,12 @@
 # alt 41 0.980 -> 0.960; the held-out renderer zero-shot AP50 0.930 -> 0.959 (AP90 0.719 ->
 # 0.742); the 15-minute fine-tune gate 1.000 / 0.959 / 0.879, 1.000 / 0.970 / 0.810 and
 # 1.000 / 0.970 / 0.870.
+# Not kept: 65 more minutes of this recipe from stage 13 (init_lr_scale 0.25, seed 23, 13,401
+# steps) moved partly cleaned seams up and whole seams down: AP90 on 9090 / 5151 / 5252 0.851 /
+# 0.822 / 0.788 (partly cleaned 0.32 / 0.22 / 0.42 -> 0.34 / 0.29 / 0.46, whole 0.91 / 0.92 /
+# 0.87 -> 0.92 / 0.89 / 0.85), 2 of 33 negatives flagged on 9090; its weights averaged with
+# stage 13's the same (0.851 / 0.822 / 0.787). A partly cleaned seam's truth is ~5-10 pieces, and on half of them a 5 px opening of
+# the truth alone already drops its IoU below 0.9: the slivers are 2-4 px wide.
 architecture: mobilenet_v3_fpn_cpu
 seed: 19
 batch_size: 4
