@@ -19,11 +19,17 @@ import logging
 import tempfile
 import warnings
 from collections import OrderedDict
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+from typing import TypeVar
 
 import numpy as np
 import torch
 from torch import nn
+
+T = TypeVar("T")
+R = TypeVar("R")
 
 
 def onnx_bytes(net: nn.Module, example: torch.Tensor) -> bytes:
@@ -124,17 +130,44 @@ def quantize_refiner(net: nn.Module, crops: np.ndarray) -> bytes:
 
 class OnnxRefiner:
     """Callable like the torch refiner: float32 [B, 3, H, W] (0..255 BGR) → logits [B, 1, H, W].
-    ``int8``: a quantized export of the same weights (quantize_refiner) to run instead."""
+    ``int8``: a quantized export of the same weights (quantize_refiner) to run instead.
+
+    ``concurrent`` runs independent crops (the last pass's zooms) one per thread instead of one
+    after another on all threads. Why: a 96-row crop is too small for two threads to share well;
+    on this machine four last-pass crops took ~57 ms on one 2-thread session and ~44-54 ms on
+    two threads of a 1-thread session (ORT runs a 1-thread session on the caller's thread, so
+    concurrent runs do not contend for a pool)."""
 
     def __init__(
         self, net: nn.Module, threads: int | None = None, int8: bytes | None = None
     ) -> None:
-        model = int8 if int8 is not None else onnx_bytes(net, torch.zeros(REFINER_EXAMPLE))
-        self.model = OnnxModel(model, threads)
+        self._bytes = int8 if int8 is not None else onnx_bytes(net, torch.zeros(REFINER_EXAMPLE))
+        self.threads = int(threads or torch.get_num_threads())
+        self.model = OnnxModel(self._bytes, self.threads)
         self.int8 = int8 is not None
+        self._single: OnnxModel | None = None
+        self._pool: ThreadPoolExecutor | None = None
 
     def __call__(self, x: torch.Tensor) -> torch.Tensor:
         return self.model.run(x)[0]
+
+    def concurrent(
+        self, fn: Callable[[Callable[[torch.Tensor], torch.Tensor], T], R], items: list[T]
+    ) -> list[R]:
+        """``[fn(net, item) for item in items]``, the items spread over ``threads`` threads,
+        each ``net`` a 1-thread session; in order, and the same results as one after another."""
+        if self.threads < 2 or len(items) < 2:
+            return [fn(self, item) for item in items]
+        if self._single is None:
+            self._single = OnnxModel(self._bytes, 1)
+            self._pool = ThreadPoolExecutor(self.threads, thread_name_prefix="refiner")
+        single = self._single
+        assert self._pool is not None
+
+        def net(x: torch.Tensor) -> torch.Tensor:
+            return single.run(x)[0]
+
+        return list(self._pool.map(lambda item: fn(net, item), items))
 
 
 class OnnxBackbone:

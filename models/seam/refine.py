@@ -452,6 +452,21 @@ def run_frame(
     return paste_back(prob, frame, w, h)
 
 
+def run_frames(
+    net: Callable[[torch.Tensor], torch.Tensor],
+    image: np.ndarray,
+    frames: list[CropFrame],
+    device: torch.device | str,
+    flips: int = 1,
+) -> list[np.ndarray]:
+    """``run_frame`` over several frames, concurrently where ``net`` can run crops side by side
+    (``OnnxRefiner.concurrent``); the same maps either way."""
+    concurrent = getattr(net, "concurrent", None)
+    if concurrent is None:
+        return [run_frame(net, image, f, device, flips) for f in frames]
+    return concurrent(lambda n, f: run_frame(n, image, f, device, flips), frames)
+
+
 def seam_pieces(mask: np.ndarray, max_gap_px: float) -> np.ndarray:
     """The seam's pieces of a refined mask: its largest blob, the blobs along that blob's line
     (within two of its widths across it: the pieces of a broken or partly cleaned seam, at any
@@ -525,9 +540,8 @@ def refine_mask(
     first = [a for a in [axis_from_mask(rough.astype(bool)), *(candidates or [])] if a is not None]
     best_prob, best_mass = None, 0.0
     first_cfg = replace(cfg, along_step=cfg.along_step * first_pass_scale)
-    for axis in first:
-        frame = frame_for_axis(axis, w, h, first_cfg, first_pass_scale, full_line=True)
-        prob_img = run_frame(net, image, frame, device)
+    frames = [frame_for_axis(a, w, h, first_cfg, first_pass_scale, full_line=True) for a in first]
+    for prob_img in run_frames(net, image, frames, device):
         mass = float(prob_img[prob_img > cfg.threshold].sum())
         if mass > best_mass:
             best_prob, best_mass = prob_img, mass
@@ -540,11 +554,18 @@ def refine_mask(
         if axis is None:
             break
         last = k == passes - 2
-        maps = []
-        for s in last_pass_scales if last else (1.0,):
-            zoomed = replace(cfg, along_step=cfg.along_step * s)
-            frame = frame_for_axis(axis, w, h, zoomed, s, full_line=full_line_passes)
-            maps.append(run_frame(net, image, frame, device, last_pass_flips if last else 1))
+        frames = [
+            frame_for_axis(
+                axis,
+                w,
+                h,
+                replace(cfg, along_step=cfg.along_step * s),
+                s,
+                full_line=full_line_passes,
+            )
+            for s in (last_pass_scales if last else (1.0,))
+        ]
+        maps = run_frames(net, image, frames, device, last_pass_flips if last else 1)
         prob_img = np.mean(maps, axis=0)
         new_mask = prob_img > cfg.threshold
         if new_mask.sum() < 3:

@@ -88,6 +88,48 @@ def test_refined_masks_agree_between_runtimes() -> None:
     assert np.mean(a != b) < 1e-3
 
 
+def test_concurrent_crops_come_back_in_order_as_one_after_another() -> None:
+    from models.seam.onnx_runtime import OnnxRefiner
+
+    runner = OnnxRefiner(_refiner(True, True, True), threads=2)
+    xs = [torch.rand(1, 3, 96, n) * 255 for n in (304, 336, 376, 416, 120)]
+    want = [runner(x) for x in xs]
+    got = runner.concurrent(lambda net, x: net(x), xs)
+    assert [g.shape for g in got] == [w.shape for w in want]
+    assert all(torch.allclose(g, w, atol=1e-4) for g, w in zip(got, want, strict=True))
+    assert OnnxRefiner(_refiner(), threads=1).concurrent(lambda net, x: x.shape[-1], xs) == [
+        304,
+        336,
+        376,
+        416,
+        120,
+    ]
+
+
+def test_a_multi_zoom_refine_is_the_same_run_concurrently() -> None:
+    """The last pass's zooms (and the first pass's axis candidates) run side by side on two
+    threads: the same mask and probability as one by one."""
+    from models.seam.onnx_runtime import OnnxRefiner
+    from models.seam.refine import box_axes, refine_mask
+
+    rng = np.random.default_rng(1)
+    image = rng.integers(0, 255, (240, 320, 3), dtype=np.uint8)
+    cv2.line(image, (30, 200), (290, 60), (250, 250, 250), 9)
+    rough = np.zeros((240, 320), np.uint8)
+    cv2.line(rough, (60, 184), (260, 76), 1, 7)
+    net = _refiner(True, True, True)
+    cfg = RefinerConfig(base_channels=8, threshold=0.3)
+    kw = dict(
+        cfg=cfg,
+        candidates=box_axes((30.0, 60.0, 290.0, 200.0)),
+        last_pass_scales=(0.8, 0.72, 0.65, 0.58),
+    )
+    one_by_one, p1 = refine_mask(OnnxRefiner(net, threads=1), image, rough.astype(bool), **kw)
+    side_by_side, p2 = refine_mask(OnnxRefiner(net, threads=2), image, rough.astype(bool), **kw)
+    assert one_by_one.any()
+    assert abs(p1 - p2) < 1e-5 and np.mean(one_by_one != side_by_side) < 1e-4
+
+
 def test_onnx_backbone_matches_torch() -> None:
     from models.seam.onnx_runtime import OnnxBackbone
 
