@@ -132,11 +132,12 @@ class OnnxRefiner:
     """Callable like the torch refiner: float32 [B, 3, H, W] (0..255 BGR) → logits [B, 1, H, W].
     ``int8``: a quantized export of the same weights (quantize_refiner) to run instead.
 
-    ``concurrent`` runs independent crops (the last pass's zooms) one per thread instead of one
-    after another on all threads. Why: a 96-row crop is too small for two threads to share well;
-    on this machine four last-pass crops took ~57 ms on one 2-thread session and ~44-54 ms on
-    two threads of a 1-thread session (ORT runs a 1-thread session on the caller's thread, so
-    concurrent runs do not contend for a pool)."""
+    ``concurrent`` runs independent crops (the last pass's zooms, the first pass's candidate
+    axes) one per thread instead of one after another on all threads. Why: a 96-row crop is too
+    small for two threads to share well; on this machine four last-pass crops took ~57 ms on one
+    2-thread session and 44-54 ms on two threads of a 1-thread session (ORT runs a 1-thread
+    session on the caller's thread, so concurrent runs do not contend for a pool), and a whole
+    image 8-14 % less (the held-out renderer's and the bench's images, same masks)."""
 
     def __init__(
         self, net: nn.Module, threads: int | None = None, int8: bytes | None = None
