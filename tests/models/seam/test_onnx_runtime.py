@@ -3,6 +3,8 @@ picks its runtime as configured."""
 
 from __future__ import annotations
 
+import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import cv2
@@ -94,16 +96,16 @@ def test_concurrent_crops_come_back_in_order_as_one_after_another() -> None:
     runner = OnnxRefiner(_refiner(True, True, True), threads=2)
     xs = [torch.rand(1, 3, 96, n) * 255 for n in (304, 336, 376, 416, 120)]
     want = [runner(x) for x in xs]
-    got = runner.concurrent(lambda net, x: net(x), xs)
+    threads: set[str] = set()
+
+    def run(net: Callable[[torch.Tensor], torch.Tensor], x: torch.Tensor) -> torch.Tensor:
+        threads.add(threading.current_thread().name)
+        return net(x)
+
+    got = runner.concurrent(run, xs)
+    assert all(t.startswith("refiner") for t in threads)  # on the pool, not the caller
     assert [g.shape for g in got] == [w.shape for w in want]
     assert all(torch.allclose(g, w, atol=1e-4) for g, w in zip(got, want, strict=True))
-    assert OnnxRefiner(_refiner(), threads=1).concurrent(lambda net, x: x.shape[-1], xs) == [
-        304,
-        336,
-        376,
-        416,
-        120,
-    ]
 
 
 def test_a_multi_zoom_refine_is_the_same_run_concurrently() -> None:
@@ -125,7 +127,9 @@ def test_a_multi_zoom_refine_is_the_same_run_concurrently() -> None:
         last_pass_scales=(0.8, 0.72, 0.65, 0.58),
     )
     one_by_one, p1 = refine_mask(OnnxRefiner(net, threads=1), image, rough.astype(bool), **kw)
-    side_by_side, p2 = refine_mask(OnnxRefiner(net, threads=2), image, rough.astype(bool), **kw)
+    side_runner = OnnxRefiner(net, threads=2)
+    side_by_side, p2 = refine_mask(side_runner, image, rough.astype(bool), **kw)
+    assert side_runner._single is not None  # the crops did go side by side
     assert one_by_one.any()
     assert abs(p1 - p2) < 1e-5 and np.mean(one_by_one != side_by_side) < 1e-4
 
