@@ -13,7 +13,10 @@ from typing import Any
 import models.seam  # noqa: F401  (OMP_WAIT_POLICY before torch)
 
 BENCH_SEED = 77001  # differs from every training/validation/test seed of train_default
-BENCH_N = 60
+# 200, not 60: AP at IoU 0.9 differs most between whole seams (~0.91) and partly cleaned ones
+# (~0.3), and 60 images drew 3 partly cleaned seams of 48 (the generator's rate is 12 %), so
+# that set gave AP90 0.901 where 500 fresh images (seeds 9090, 5151, 5252) gave 0.80-0.84
+BENCH_N = 200
 
 
 def _resnet50_ms(width: int, height: int, threads: int, repeats: int = 3) -> float:
@@ -48,14 +51,15 @@ def main(out_dir: Path) -> dict[str, Any]:
     from models.seam.evaluate import evaluate_segmenter
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    # rendered once and cached under the git-ignored runs/ (the results folder is tracked)
-    data = Path(__file__).resolve().parents[1] / "runs" / "bench_segment_data"
+    # rendered once and cached under the git-ignored runs/, keyed by seed and size
+    runs = Path(__file__).resolve().parents[1] / "runs"
+    data = runs / f"bench_segment_data_{BENCH_SEED}_{BENCH_N}"
     if not (data / "annotations.json").is_file():
         write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
     ds = load_dataset(data)
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
     seg.use_threads(2)  # the target's 2 cores (ONNX Runtime's; torch keeps one)
-    full = evaluate_segmenter(seg, ds, out_dir=data.parent / "bench_segment_eval")
+    full = evaluate_segmenter(seg, ds, out_dir=runs / "bench_segment_eval")
     rough = evaluate_segmenter(seg, ds, refine=False)
     one = evaluate_segmenter(seg, ds, passes=1)
     w, h = ds.samples[0].width, ds.samples[0].height
