@@ -72,6 +72,15 @@ class RefinerConfig:
     # 0.798 (partly cleaned 0.30 / 0.22 / 0.29 -> 0.32 / 0.22 / 0.42), held-out renderer
     # zero-shot AP50 0.930 -> 0.959
     local_context: bool = False
+    # a second full-resolution block after the first, its first convolution dilated 2
+    # (``FullResBlock(dilation=2)``): a 7 x 7 window where the first block's is 5 x 5. Why:
+    # the stage-13 refiner underfits (AP90 0.770 on 100 of its own training images, 0.80-0.84
+    # on fresh ones), more training of it traded whole seams for partly cleaned ones, and the
+    # seams still lost are decided at full resolution: narrow strips (under 10 px) 0.3 px too
+    # wide or too narrow, the 2-4 px slivers beside a knife trace as wide as the seam. Stage 15
+    # (55 min from stage 13 with it; not shipped), AP90 on 500 fresh images (seeds 9090, 5151,
+    # 5252) 0.842 / 0.835 / 0.798 -> 0.841 / 0.820 / 0.763 (configs/train_seam_refiner_wide.yaml)
+    wide_full_res_block: bool = False
 
     def to_dict(self) -> dict[str, float | int]:
         return dict(self.__dict__)
@@ -150,13 +159,14 @@ LOCAL_WINDOWS = (5, 9)
 class FullResBlock(nn.Module):
     """A residual block over the last decoder level and the stem's features, at full
     resolution: two 3x3 convolutions more where the strip's edges are decided (what it
-    measured: ``RefinerConfig.full_res_block``). The last conv starts at zero, so a refiner
-    grown with it computes what it did."""
+    measured: ``RefinerConfig.full_res_block``). ``dilation`` 2 spreads the first conv's taps
+    (``RefinerConfig.wide_full_res_block``). The last conv starts at zero, so a refiner grown
+    with it computes what it did."""
 
-    def __init__(self, channels: int) -> None:
+    def __init__(self, channels: int, dilation: int = 1) -> None:
         super().__init__()
         self.body = nn.Sequential(
-            nn.Conv2d(2 * channels, channels, 3, padding=1, bias=False),
+            nn.Conv2d(2 * channels, channels, 3, padding=dilation, dilation=dilation, bias=False),
             nn.BatchNorm2d(channels),
             nn.ReLU(inplace=True),
             nn.Conv2d(channels, channels, 3, padding=1),
@@ -175,7 +185,7 @@ class RefinerNet(nn.Module):
     (it is the expensive one) and the deeper levels carry the context; ``strip_context`` adds
     a ``StripContext`` after the bottleneck and the first decoder level, ``local_context`` a
     ``LocalStripContext`` after each of those, ``full_res_block`` a ``FullResBlock`` before
-    the head.
+    the head, ``wide_full_res_block`` a dilated one after it.
     """
 
     def __init__(
@@ -184,10 +194,12 @@ class RefinerNet(nn.Module):
         strip_context: bool = False,
         full_res_block: bool = False,
         local_context: bool = False,
+        wide_full_res_block: bool = False,
     ) -> None:
         super().__init__()
         b = base_channels
         self.fine = FullResBlock(b) if full_res_block else None
+        self.fine2 = FullResBlock(b, dilation=2) if wide_full_res_block else None
         self.local4 = LocalStripContext(6 * b, LOCAL_WINDOWS[0]) if local_context else None
         self.local3 = LocalStripContext(4 * b, LOCAL_WINDOWS[1]) if local_context else None
         self.strip4 = StripContext(6 * b) if strip_context else None
@@ -228,11 +240,19 @@ class RefinerNet(nn.Module):
         d1 = self.dec1(torch.cat([F.interpolate(d2, scale_factor=2.0), e1], 1))
         if self.fine is not None:
             d1 = self.fine(d1, e1)
+        if self.fine2 is not None:
+            d1 = self.fine2(d1, e1)
         return self.head(d1)
 
     @classmethod
     def from_config(cls, cfg: RefinerConfig) -> RefinerNet:
-        return cls(cfg.base_channels, cfg.strip_context, cfg.full_res_block, cfg.local_context)
+        return cls(
+            cfg.base_channels,
+            cfg.strip_context,
+            cfg.full_res_block,
+            cfg.local_context,
+            cfg.wide_full_res_block,
+        )
 
     @staticmethod
     def grown_parts(cfg: RefinerConfig, file_cfg: dict[str, object]) -> tuple[str, ...]:
@@ -246,6 +266,8 @@ class RefinerNet(nn.Module):
             parts.append("fine.")
         if cfg.local_context and not file_cfg.get("local_context"):
             parts.append("local")
+        if cfg.wide_full_res_block and not file_cfg.get("wide_full_res_block"):
+            parts.append("fine2.")
         return tuple(parts)
 
 

@@ -21,10 +21,13 @@ pytest.importorskip("onnxruntime")
 
 
 def _refiner(
-    strip_context: bool = False, full_res_block: bool = False, local_context: bool = False
+    strip_context: bool = False,
+    full_res_block: bool = False,
+    local_context: bool = False,
+    wide_full_res_block: bool = False,
 ) -> RefinerNet:
     torch.manual_seed(0)
-    net = RefinerNet(8, strip_context, full_res_block, local_context)
+    net = RefinerNet(8, strip_context, full_res_block, local_context, wide_full_res_block)
     # non-trivial batch-norm statistics, so the export must carry them
     with torch.no_grad():
         for m in net.modules():
@@ -35,17 +38,26 @@ def _refiner(
         for strip in (net.strip4, net.strip3, net.local4, net.local3):
             if strip is not None:
                 strip.mix[-1].weight.normal_(0, 0.1)
-        if net.fine is not None:
-            net.fine.body[-1].weight.normal_(0, 0.1)
+        for fine in (net.fine, net.fine2):
+            if fine is not None:
+                fine.body[-1].weight.normal_(0, 0.1)
     return net.eval()
 
 
-GROWN = [(False, False, False), (True, False, False), (True, True, False), (True, True, True)]
+GROWN = [
+    (False, False, False, False),
+    (True, False, False, False),
+    (True, True, False, False),
+    (True, True, True, False),
+    (True, True, True, True),
+]
 
 
 @pytest.mark.parametrize("grown", GROWN)
 @pytest.mark.parametrize("shape", [(96, 128), (64, 384), (96, 48)])
-def test_onnx_refiner_matches_torch(shape: tuple[int, int], grown: tuple[bool, bool, bool]) -> None:
+def test_onnx_refiner_matches_torch(
+    shape: tuple[int, int], grown: tuple[bool, bool, bool, bool]
+) -> None:
     from models.seam.onnx_runtime import OnnxRefiner
 
     net = _refiner(*grown)
@@ -200,7 +212,7 @@ def _crops(n: int = 24) -> np.ndarray:
 
 
 @pytest.mark.parametrize("grown", GROWN)
-def test_int8_refiner_follows_float32(grown: tuple[bool, bool, bool]) -> None:
+def test_int8_refiner_follows_float32(grown: tuple[bool, bool, bool, bool]) -> None:
     """The int8 export, calibrated on crops, gives the float32 refiner's masks on them."""
     from models.seam.onnx_runtime import OnnxRefiner, quantize_refiner
 

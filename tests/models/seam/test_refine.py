@@ -16,6 +16,7 @@ from app.errors import InputError
 from models.seam.checkpoint import load_state_checked
 from models.seam.infer import mask_iou
 from models.seam.refine import (
+    FullResBlock,
     RefinerConfig,
     RefinerNet,
     axis_from_mask,
@@ -102,7 +103,8 @@ def test_training_crop_samples_within_its_scale_range() -> None:
 @pytest.mark.parametrize(
     ("parent", "part", "prefix", "last_convs"),
     [
-        # stage 10 grew the row context, 12 the full-resolution block, 13 the windowed context
+        # stage 10 grew the row context, 12 the full-resolution block, 13 the windowed
+        # context, 15 the dilated full-resolution block
         ({}, "strip_context", "strip", lambda n: [n.strip4.mix[-1], n.strip3.mix[-1]]),
         ({"strip_context": True}, "full_res_block", "fine.", lambda n: [n.fine.body[-1]]),
         (
@@ -110,6 +112,12 @@ def test_training_crop_samples_within_its_scale_range() -> None:
             "local_context",
             "local",
             lambda n: [n.local4.mix[-1], n.local3.mix[-1]],
+        ),
+        (
+            {"strip_context": True, "full_res_block": True, "local_context": True},
+            "wide_full_res_block",
+            "fine2.",
+            lambda n: [n.fine2.body[-1]],
         ),
     ],
 )
@@ -134,6 +142,22 @@ def test_a_grown_part_starts_as_the_refiner_it_grows_from(
         for conv in last_convs(grown):
             conv.weight.normal_(0, 0.3)
         assert not torch.allclose(grown(x), base(x))
+
+
+@pytest.mark.parametrize(("dilation", "reach"), [(1, 2), (2, 3)])
+def test_full_res_block_window(dilation: int, reach: int) -> None:
+    # the plain block decides each pixel from a 5 x 5 window, the dilated one from 7 x 7
+    torch.manual_seed(0)
+    block = FullResBlock(4, dilation=dilation).eval()
+    with torch.no_grad():
+        block.body[-1].weight.normal_(0, 0.5)
+        d1, e1 = torch.rand(1, 4, 15, 15), torch.rand(1, 4, 15, 15)
+        base = block(d1, e1)[0, :, 7, 7]
+        for offset, reaches in ((reach, True), (reach + 1, False)):
+            moved = e1.clone()
+            moved[0, :, 7, 7 + offset] += 5.0
+            changed = not torch.allclose(block(d1, moved)[0, :, 7, 7], base)
+            assert changed == reaches, (offset, changed)
 
 
 def test_local_context_sees_only_its_window_along_the_row() -> None:
