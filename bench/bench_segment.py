@@ -73,6 +73,7 @@ def main(out_dir: Path) -> dict[str, Any]:
         "segm": full["segm"],
         "segm_by_kind": full["segm_by_kind"],
         "mean_iou": full["mean_iou"],
+        "iou_0.90_share": full["iou_0.90_share"],
         "false_positive_images": full["false_positive_images"],
         "negatives": full["negatives"],
         "ms_per_image": full["ms_per_image"],

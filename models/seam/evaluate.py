@@ -160,6 +160,37 @@ def high_iou_by_width(seams: list[dict[str, Any]], iou: float = 0.9) -> dict[str
     return out
 
 
+def high_iou_share(
+    seams: list[dict[str, Any]], iou: float = 0.9, *, draws: int = 2000, seed: int = 0
+) -> dict[str, Any] | None:
+    """The share of labelled seams whose best confident mask reaches ``iou``, with a 95 %
+    bootstrap interval over the set's images (seams resampled with their image); None without
+    seams.
+
+    Why: AP at 0.9 is about this share (the confident masks ranked perfectly would give it;
+    the bench's 200 images: share 0.821, AP90 0.806), and between whole seams (~0.9 of them
+    reach it) and partly cleaned ones (~0.3) a small set's figure is mostly which seams it
+    drew: the bench's 60 images said AP90 0.901, 500 fresh images 0.80-0.84. The interval says
+    how far another set of the same size may land."""
+    images: dict[str, list[bool]] = {}
+    for r in seams:
+        images.setdefault(str(r["image"]), []).append(float(r["iou"]) >= iou)
+    if not images:
+        return None
+    hits = np.array([sum(v) for v in images.values()], float)
+    counts = np.array([len(v) for v in images.values()], float)
+    pick = np.random.default_rng(seed).integers(0, len(hits), (draws, len(hits)))
+    shares = hits[pick].sum(1) / counts[pick].sum(1)
+    lo, hi = np.percentile(shares, [2.5, 97.5])
+    return {
+        "iou": iou,
+        "seams": int(counts.sum()),
+        "images": len(hits),
+        "share": round(float(hits.sum() / counts.sum()), 4),
+        "bootstrap_95": [round(float(lo), 4), round(float(hi), 4)],
+    }
+
+
 def evaluate_segmenter(
     segmenter: Any,
     dataset: SeamDataset,
@@ -235,6 +266,7 @@ def evaluate_segmenter(
         ),
         "mean_iou": float(np.mean(ious)) if ious else 0.0,
         "iou_0.90_by_width": high_iou_by_width(seams),
+        "iou_0.90_share": high_iou_share(seams),
         "matched_seams": len(ious),
         "missed_seams": missed,
         "negatives": negatives,

@@ -257,6 +257,32 @@ def test_seam_width_is_area_over_skeleton_length() -> None:
     assert seam_width_px(np.zeros((10, 10), bool)) == 0.0
 
 
+def test_high_iou_share_and_its_interval_over_images() -> None:
+    from models.seam.evaluate import high_iou_share
+
+    assert high_iou_share([]) is None
+    sure = [{"image": f"{k}.png", "iou": 0.95} for k in range(20)]
+    assert high_iou_share(sure) == {
+        "iou": 0.9,
+        "seams": 20,
+        "images": 20,
+        "share": 1.0,
+        "bootstrap_95": [1.0, 1.0],
+    }
+    # 3 of 4 seams reach 0.9; an image's two seams are drawn together
+    mixed = [{"image": f"{k}.png", "iou": 0.95 if k % 4 else 0.5} for k in range(40)] + [
+        {"image": "0.png", "iou": 0.3}
+    ]
+    small = high_iou_share(mixed)
+    assert small is not None and small["images"] == 40 and small["seams"] == 41
+    assert small["share"] == pytest.approx(30 / 41, abs=1e-4)
+    lo, hi = small["bootstrap_95"]
+    assert 0.5 < lo < small["share"] < hi < 0.95
+    large = high_iou_share([{**r, "image": f"{n}-{r['image']}"} for n in range(10) for r in mixed])
+    assert large is not None and large["share"] == small["share"]
+    assert large["bootstrap_95"][1] - large["bootstrap_95"][0] < 0.5 * (hi - lo)
+
+
 def test_high_iou_share_by_width_bin() -> None:
     from models.seam.evaluate import high_iou_by_width
 
