@@ -179,9 +179,13 @@ def high_iou_share(
         return None
     hits = np.array([sum(v) for v in images.values()], float)
     counts = np.array([len(v) for v in images.values()], float)
-    pick = np.random.default_rng(seed).integers(0, len(hits), (draws, len(hits)))
-    shares = hits[pick].sum(1) / counts[pick].sum(1)
-    lo, hi = np.percentile(shares, [2.5, 97.5])
+    rng, m = np.random.default_rng(seed), len(hits)
+    chunk = max(1, 1_000_000 // m)  # draws at a time: a 10,000-image set stays at ~8 MB each
+    shares = []
+    for start in range(0, draws, chunk):
+        pick = rng.integers(0, m, (min(chunk, draws - start), m))
+        shares.append(hits[pick].sum(1) / counts[pick].sum(1))
+    lo, hi = np.percentile(np.concatenate(shares), [2.5, 97.5])
     return {
         "iou": iou,
         "seams": int(counts.sum()),
