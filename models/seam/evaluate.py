@@ -164,7 +164,7 @@ def high_iou_share(
     seams: list[dict[str, Any]], iou: float = 0.9, *, draws: int = 2000, seed: int = 0
 ) -> dict[str, Any] | None:
     """The share of labelled seams whose best confident mask reaches ``iou``, with a 95 %
-    bootstrap interval over the set's images (seams resampled with their image); None without
+    bootstrap interval over the images that hold seams (each resampled with its seams); None without
     seams.
 
     Why: AP at 0.9 is about this share (the confident masks ranked perfectly would give it;
@@ -189,7 +189,7 @@ def high_iou_share(
     return {
         "iou": iou,
         "seams": int(counts.sum()),
-        "images": len(hits),
+        "images_with_seams": len(hits),
         "share": round(float(hits.sum() / counts.sum()), 4),
         "bootstrap_95": [round(float(lo), 4), round(float(hi), 4)],
     }

@@ -265,7 +265,7 @@ def test_high_iou_share_and_its_interval_over_images() -> None:
     assert high_iou_share(sure) == {
         "iou": 0.9,
         "seams": 20,
-        "images": 20,
+        "images_with_seams": 20,
         "share": 1.0,
         "bootstrap_95": [1.0, 1.0],
     }
@@ -274,7 +274,7 @@ def test_high_iou_share_and_its_interval_over_images() -> None:
         {"image": "0.png", "iou": 0.3}
     ]
     small = high_iou_share(mixed)
-    assert small is not None and small["images"] == 40 and small["seams"] == 41
+    assert small is not None and small["images_with_seams"] == 40 and small["seams"] == 41
     assert small["share"] == pytest.approx(30 / 41, abs=1e-4)
     lo, hi = small["bootstrap_95"]
     assert 0.5 < lo < small["share"] < hi < 0.95
