@@ -710,6 +710,9 @@ def training_crop(
 # crops with less seam than this (a tip at the crop's end) get no Dice of their own: its
 # ratio is noise at a few pixels
 MIN_DICE_PX = 20.0
+# the most a hard crop may weigh against the batch's mean crop: an unreadable crop (a seam
+# nothing in the image shows) must not take over a batch
+MAX_HARD_WEIGHT = 4.0
 
 
 def refiner_loss(
@@ -719,6 +722,7 @@ def refiner_loss(
     dice: Literal["batch", "crop"] = "batch",
     edge_weight: float = 0.0,
     dice_weight: float = 0.5,
+    hard_weight: float = 0.0,
 ) -> torch.Tensor:
     """BCE on soft (bilinearly sampled) targets + soft Dice, which optimises overlap directly.
 
@@ -731,13 +735,21 @@ def refiner_loss(
     lost on a 7 px strip). Stage 11 (55 min from stage 10 with "crop", weight 1, edge weight
     1; configs/train_seam_refiner_crop_dice.yaml): the held-out renderer's AP50 0.868 ->
     0.940 (11 seams lost -> 4), AP90 0.647 -> 0.776; our fresh set's AP90 the same (0.785 ->
-    0.786), the bench set's 0.861 -> 0.827."""
+    0.786), the bench set's 0.861 -> 0.827.
+
+    ``hard_weight`` > 0 (with ``dice="crop"``): each crop's loss (its edge-weighted BCE plus its
+    Dice) is weighed by (its loss / the batch's mean) ** hard_weight, normalised to mean 1 and
+    capped at ``MAX_HARD_WEIGHT`` (online hard-example weighting). Why: the
+    seams still under IoU 0.9 are whole images' worth of crops with one systematic width error
+    (a low-contrast foil's edge read a pixel out), while most crops are already right."""
     if dice not in ("batch", "crop"):
         raise ValueError(f"refiner dice: expected 'batch' or 'crop', got {dice!r}")
+    if hard_weight > 0:
+        if dice != "crop":
+            raise ValueError("refiner hard_weight needs dice='crop' (a loss per crop)")
+        return _hard_weighted_loss(logits, target, edge_weight, dice_weight, hard_weight)
     if edge_weight > 0:
-        hi = F.max_pool2d(target, 3, stride=1, padding=1)
-        lo = -F.max_pool2d(-target, 3, stride=1, padding=1)
-        weight = 1.0 + edge_weight * ((hi - lo) > 0.05).to(target.dtype)
+        weight = _edge_weights(target, edge_weight)
         per_px = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
         bce = (per_px * weight).sum() / weight.sum()
     else:
@@ -754,3 +766,32 @@ def refiner_loss(
         has = t_sum >= MIN_DICE_PX
         loss_dice = per_crop[has].mean() if bool(has.any()) else p.sum() * 0.0
     return bce + dice_weight * loss_dice
+
+
+def _edge_weights(target: torch.Tensor, edge_weight: float) -> torch.Tensor:
+    """1 + ``edge_weight`` within a pixel of the target's boundary, 1 elsewhere."""
+    hi = F.max_pool2d(target, 3, stride=1, padding=1)
+    lo = -F.max_pool2d(-target, 3, stride=1, padding=1)
+    return 1.0 + edge_weight * ((hi - lo) > 0.05).to(target.dtype)
+
+
+def _hard_weighted_loss(
+    logits: torch.Tensor,
+    target: torch.Tensor,
+    edge_weight: float,
+    dice_weight: float,
+    hard_weight: float,
+) -> torch.Tensor:
+    dims = tuple(range(1, target.dim()))
+    per_px = F.binary_cross_entropy_with_logits(logits, target, reduction="none")
+    weight = _edge_weights(target, edge_weight)
+    bce = (per_px * weight).sum(dim=dims) / weight.sum(dim=dims)
+    p = torch.sigmoid(logits)
+    t_sum = target.sum(dim=dims)
+    inter = (p * target).sum(dim=dims)
+    per_dice = 1 - (2 * inter + 1.0) / (p.sum(dim=dims) + t_sum + 1.0)
+    per_crop = bce + dice_weight * torch.where(t_sum >= MIN_DICE_PX, per_dice, 0.0)
+    rel = (per_crop / per_crop.mean().clamp_min(1e-8)).detach()
+    w = rel.pow(hard_weight)
+    w = (w / w.mean().clamp_min(1e-8)).clamp(max=MAX_HARD_WEIGHT)
+    return (w * per_crop).mean()

@@ -28,7 +28,7 @@ from typing import Any, Literal
 import cv2
 import numpy as np
 import torch
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from app.config import Config
 from app.errors import InputError
@@ -102,6 +102,8 @@ class TrainConfig(Config):
     refiner_dice: Literal["batch", "crop"] = "batch"
     refiner_dice_weight: float = Field(0.5, ge=0.0)
     refiner_edge_weight: float = Field(0.0, ge=0.0)
+    # online hard-example weighting of the refiner's crops (refine.refiner_loss); 0 = off
+    refiner_hard_weight: float = Field(0.0, ge=0.0)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
     # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
     # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
@@ -121,6 +123,12 @@ class TrainConfig(Config):
         if not 0.25 <= v[0] <= v[1] <= 4.0:
             raise ValueError("expected [low, high] with 0.25 <= low <= high <= 4")
         return v
+
+    @model_validator(mode="after")
+    def _hard_weight_per_crop(self) -> TrainConfig:
+        if self.refiner_hard_weight > 0 and self.refiner_dice != "crop":
+            raise ValueError("refiner_hard_weight > 0 needs refiner_dice: crop (a loss per crop)")
+        return self
 
 
 # ----------------------------------------------------------------------------- data
@@ -619,6 +627,7 @@ class Trainer:
             dice=self.cfg.refiner_dice,
             edge_weight=self.cfg.refiner_edge_weight,
             dice_weight=self.cfg.refiner_dice_weight,
+            hard_weight=self.cfg.refiner_hard_weight,
         )
         if not torch.isfinite(loss):
             return {"loss_refiner": float(loss)}

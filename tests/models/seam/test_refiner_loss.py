@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from models.seam.refine import MIN_DICE_PX, refiner_loss
+from models.seam.refine import MAX_HARD_WEIGHT, MIN_DICE_PX, refiner_loss
 from models.seam.train import TrainConfig
 
 
@@ -68,3 +68,72 @@ def test_unknown_dice_mode_is_refused() -> None:
         refiner_loss(_logits(t), t, dice="pixel")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="refiner_dice"):
         TrainConfig(refiner_dice="pixel")
+
+
+def _crop_grads(pred: torch.Tensor, target: torch.Tensor, hard_weight: float) -> torch.Tensor:
+    logits = _logits(pred).requires_grad_(True)
+    refiner_loss(
+        logits, target, dice="crop", edge_weight=1.0, dice_weight=1.0, hard_weight=hard_weight
+    ).backward()
+    assert logits.grad is not None
+    return logits.grad.abs().sum(dim=(1, 2, 3))
+
+
+def test_hard_weight_moves_the_gradient_to_the_crop_that_is_wrong() -> None:
+    target = _strips([10, 10, 10, 10])
+    pred = target.clone() * 0.9 + 0.05
+    pred[3, 0, 19:21] = 0.1  # one crop reads its edge rows a pixel out
+    plain = _crop_grads(pred, target, 0.0)
+    hard = _crop_grads(pred, target, 1.0)
+    assert hard[3] / hard[0] > 1.5 * (plain[3] / plain[0])
+
+
+def test_hard_weight_on_equal_crops_is_the_mean_crop_loss() -> None:
+    target = _strips([8, 8, 8])
+    logits = _logits(target * 0.8 + 0.1)
+    one = refiner_loss(
+        logits[:1], target[:1], dice="crop", edge_weight=1.0, dice_weight=1.0, hard_weight=2.0
+    )
+    three = refiner_loss(
+        logits, target, dice="crop", edge_weight=1.0, dice_weight=1.0, hard_weight=2.0
+    )
+    assert torch.allclose(one, three, atol=1e-6)
+    assert torch.allclose(
+        three,
+        refiner_loss(
+            logits, target, dice="crop", edge_weight=1.0, dice_weight=1.0, hard_weight=1.0
+        ),
+    )
+
+
+def test_no_crop_weighs_more_than_the_cap() -> None:
+    target = _strips([10] * 8)
+    pred = target * 0.98 + 0.01
+    pred[0] = 1 - pred[0]  # one crop entirely wrong: alone it would take the batch
+    per = [
+        float(
+            refiner_loss(
+                _logits(pred[i : i + 1]),
+                target[i : i + 1],
+                dice="crop",
+                edge_weight=1.0,
+                dice_weight=1.0,
+            )
+        )
+        for i in range(8)
+    ]
+    hard = float(
+        refiner_loss(
+            _logits(pred), target, dice="crop", edge_weight=1.0, dice_weight=1.0, hard_weight=3.0
+        )
+    )
+    assert hard == pytest.approx(MAX_HARD_WEIGHT * per[0] / 8, rel=0.05)
+
+
+def test_hard_weight_needs_a_loss_per_crop() -> None:
+    t = _strips([8])
+    with pytest.raises(ValueError, match="per crop"):
+        refiner_loss(_logits(t), t, dice="batch", hard_weight=1.0)
+    with pytest.raises(ValueError, match="refiner_dice: crop"):
+        TrainConfig(refiner_hard_weight=1.0)
+    assert TrainConfig(refiner_hard_weight=1.0, refiner_dice="crop").refiner_hard_weight == 1.0
