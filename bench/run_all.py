@@ -25,11 +25,15 @@ BENCHMARKS: dict[str, str] = {
     "calibration": "bench.bench_calibration",
     "bead": "bench.bench_bead",
 }
+# studies: run only when named with --only (longer, and not acceptance figures)
+STUDIES: dict[str, str] = {
+    "segment_quality": "bench.segment_quality",
+}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--only", nargs="*", choices=sorted(BENCHMARKS))
+    parser.add_argument("--only", nargs="*", choices=sorted({**BENCHMARKS, **STUDIES}))
     parser.add_argument("--out", type=Path, default=Path("bench/results"))
     args = parser.parse_args(argv)
     names = args.only or list(BENCHMARKS)
@@ -37,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     failed = []
     for name in names:
         try:
-            module = importlib.import_module(BENCHMARKS[name])
+            module = importlib.import_module({**BENCHMARKS, **STUDIES}[name])
         except ModuleNotFoundError as exc:
             print(f"[{name}] not available: {exc}", file=sys.stderr)
             failed.append(name)

@@ -37,6 +37,11 @@ NEGATIVE_FRACTION = 0.15
 PARTLY_CLEANED_FRACTION = 0.12  # positives seen after an imperfect pass: what is left is the seam
 JPEG_FRACTION = 0.6
 MIN_MASK_PX = 30  # a seam sliver smaller than this at the image border is not annotated
+# how the same scenes may be imaged, to measure what each degradation costs a model
+# (bench/segment_quality.py): "as_drawn" the set as it is; "lossless" no JPEG; "sharp" no JPEG
+# and the optics' blur fixed at 0.5 px; "ideal" no JPEG, no sensor noise, blur 0.5 px and the
+# nominal exposure, white balance, gamma and vignetting
+IMAGE_QUALITIES = ("as_drawn", "lossless", "sharp", "ideal")
 
 
 def wrist_sample(
@@ -46,10 +51,14 @@ def wrist_sample(
     negative: bool | None = None,
     negative_fraction: float = NEGATIVE_FRACTION,
     partly_cleaned_fraction: float = PARTLY_CLEANED_FRACTION,
+    quality: str = "as_drawn",
 ) -> tuple[FrameScene, Rendered, dict[str, Any]]:
     """Scene, rendering and per-image truth of image ``index``. The fractions change how often
     a corner is cleaned (a negative) or seen after an imperfect pass; the random draws are the
-    same whatever they are, so the default set stays reproducible."""
+    same whatever they are, so the default set stays reproducible. ``quality`` (one of
+    ``IMAGE_QUALITIES``) images the same scene and truth more cleanly."""
+    if quality not in IMAGE_QUALITIES:
+        raise InputError(f"quality: expected one of {', '.join(IMAGE_QUALITIES)}, got {quality!r}")
     rng = np.random.default_rng([seed, index])
     if negative is None:
         negative = bool(rng.random() < negative_fraction)
@@ -83,7 +92,13 @@ def wrist_sample(
         pos = T[:3, 3] + rng.uniform(-0.05, 0.05, 3)
         lights = [Light(pos, float(rng.uniform(0.5, 1.0))), *lights[: rng.integers(0, 2)]]
     scene_lit = replace(scene, lights=lights)
-    rendered = render(scene_lit, camera, T, rng=rng)
+    rendered = render(
+        scene_lit,
+        camera,
+        T,
+        rng=None if quality == "ideal" else rng,
+        blur_sigma=0.5 if quality == "sharp" else None,
+    )
     mask = rendered.seam_mask == corner + 1
     truth = scene.corner_truth(corner)
     uv = camera.project(transform_points(invert(T), truth.seam_centerline_base))
@@ -103,6 +118,8 @@ def wrist_sample(
         "base_from_camera": T.tolist(),
         "jpeg_quality": int(rng.integers(60, 96)) if rng.random() < JPEG_FRACTION else None,
     }
+    if quality != "as_drawn":
+        record["jpeg_quality"] = None
     return scene, rendered, record
 
 
@@ -114,14 +131,18 @@ def write_wrist_set(
     progress: bool = True,
     negative_fraction: float = NEGATIVE_FRACTION,
     partly_cleaned_fraction: float = PARTLY_CLEANED_FRACTION,
+    quality: str = "as_drawn",
 ) -> Path:
     """Write ``n`` wrist-camera close-ups and their COCO annotations; returns the
     annotations file's path. Raise the fractions for a hard set: more cleaned corners (knife
-    traces, weld lines) and more flash left after an imperfect pass."""
+    traces, weld lines) and more flash left after an imperfect pass. ``quality``: see
+    ``IMAGE_QUALITIES``."""
     from tqdm import tqdm
 
     if n <= 0:
         raise InputError(f"n: expected a positive count, got {n}")
+    if quality not in IMAGE_QUALITIES:
+        raise InputError(f"quality: expected one of {', '.join(IMAGE_QUALITIES)}, got {quality!r}")
     for name, value in (
         ("negative_fraction", negative_fraction),
         ("partly_cleaned_fraction", partly_cleaned_fraction),
@@ -138,6 +159,7 @@ def write_wrist_set(
             k,
             negative_fraction=negative_fraction,
             partly_cleaned_fraction=partly_cleaned_fraction,
+            quality=quality,
         )
         q = rec["jpeg_quality"]
         name = f"{k:06d}.jpg" if q else f"{k:06d}.png"
@@ -179,6 +201,7 @@ def write_wrist_set(
             "generator": "datasets.synthetic.wrist_set",
             "negative_fraction": negative_fraction,
             "partly_cleaned_fraction": partly_cleaned_fraction,
+            "quality": quality,
         },
         "images": images,
         "annotations": annotations,

@@ -134,3 +134,26 @@ def test_cli_wrist_fraction_out_of_range_is_exit_2(tmp_path: Path, capsys, flag:
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert "fraction" in err and "1.5" in err
     assert not (tmp_path / "x").exists()  # nothing half-written
+
+
+def test_wrist_qualities_image_the_same_scene_and_truth() -> None:
+    _, drawn, rec = wrist_sample(11, 0, negative_fraction=0.0)
+    looks = {
+        q: wrist_sample(11, 0, negative_fraction=0.0, quality=q)
+        for q in ("lossless", "sharp", "ideal")
+    }
+    for q, (_, rendered, r) in looks.items():
+        assert np.array_equal(rendered.seam_mask, drawn.seam_mask), q
+        assert r["jpeg_quality"] is None and r["centerline_px"] == rec["centerline_px"], q
+    # lossless: the very pixels the drawn set encodes; the others cleaner, not another scene
+    assert np.array_equal(looks["lossless"][1].image, drawn.image)
+    ideal = looks["ideal"][1].image
+    assert np.array_equal(
+        ideal, wrist_sample(11, 0, negative_fraction=0.0, quality="ideal")[1].image
+    )
+    row_noise = [
+        float(np.abs(np.diff(im.astype(np.float32), axis=1)).mean()) for im in (drawn.image, ideal)
+    ]
+    assert row_noise[1] < row_noise[0]
+    with pytest.raises(InputError, match="quality: expected one of"):
+        wrist_sample(11, 0, quality="perfect")

@@ -1,0 +1,20 @@
+"""bench.run_all: every benchmark and study names a module with main(out_dir)."""
+
+from __future__ import annotations
+
+import importlib
+
+import pytest
+
+from bench.run_all import BENCHMARKS, STUDIES, main
+
+
+def test_studies_are_not_run_by_default_and_all_modules_exist() -> None:
+    assert not set(STUDIES) & set(BENCHMARKS)
+    for module in {**BENCHMARKS, **STUDIES}.values():
+        assert callable(importlib.import_module(module).main), module
+
+
+def test_an_unknown_name_is_refused() -> None:
+    with pytest.raises(SystemExit):
+        main(["--only", "segment_qualty"])
