@@ -29,11 +29,12 @@ BENCHMARKS: dict[str, str] = {
 STUDIES: dict[str, str] = {
     "segment_quality": "bench.segment_quality",
 }
+RUNNABLE = {**BENCHMARKS, **STUDIES}
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--only", nargs="*", choices=sorted({**BENCHMARKS, **STUDIES}))
+    parser.add_argument("--only", nargs="*", choices=sorted(RUNNABLE))
     parser.add_argument("--out", type=Path, default=Path("bench/results"))
     args = parser.parse_args(argv)
     names = args.only or list(BENCHMARKS)
@@ -41,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
     failed = []
     for name in names:
         try:
-            module = importlib.import_module({**BENCHMARKS, **STUDIES}[name])
+            module = importlib.import_module(RUNNABLE[name])
         except ModuleNotFoundError as exc:
             print(f"[{name}] not available: {exc}", file=sys.stderr)
             failed.append(name)

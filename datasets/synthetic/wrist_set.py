@@ -44,6 +44,11 @@ MIN_MASK_PX = 30  # a seam sliver smaller than this at the image border is not a
 IMAGE_QUALITIES = ("as_drawn", "lossless", "sharp", "ideal")
 
 
+def _check_quality(quality: str) -> None:
+    if quality not in IMAGE_QUALITIES:
+        raise InputError(f"quality: expected one of {', '.join(IMAGE_QUALITIES)}, got {quality!r}")
+
+
 def wrist_sample(
     seed: int,
     index: int,
@@ -57,8 +62,7 @@ def wrist_sample(
     a corner is cleaned (a negative) or seen after an imperfect pass; the random draws are the
     same whatever they are, so the default set stays reproducible. ``quality`` (one of
     ``IMAGE_QUALITIES``) images the same scene and truth more cleanly."""
-    if quality not in IMAGE_QUALITIES:
-        raise InputError(f"quality: expected one of {', '.join(IMAGE_QUALITIES)}, got {quality!r}")
+    _check_quality(quality)
     rng = np.random.default_rng([seed, index])
     if negative is None:
         negative = bool(rng.random() < negative_fraction)
@@ -141,8 +145,7 @@ def write_wrist_set(
 
     if n <= 0:
         raise InputError(f"n: expected a positive count, got {n}")
-    if quality not in IMAGE_QUALITIES:
-        raise InputError(f"quality: expected one of {', '.join(IMAGE_QUALITIES)}, got {quality!r}")
+    _check_quality(quality)
     for name, value in (
         ("negative_fraction", negative_fraction),
         ("partly_cleaned_fraction", partly_cleaned_fraction),

@@ -739,9 +739,10 @@ def refiner_loss(
 
     ``hard_weight`` > 0 (with ``dice="crop"``): each crop's loss (its edge-weighted BCE plus its
     Dice) is weighed by (its loss / the batch's mean) ** hard_weight, normalised to mean 1 and
-    capped at ``MAX_HARD_WEIGHT`` (online hard-example weighting). Why: the
-    seams still under IoU 0.9 are whole images' worth of crops with one systematic width error
-    (a low-contrast foil's edge read a pixel out), while most crops are already right."""
+    capped at ``MAX_HARD_WEIGHT`` (online hard-example weighting). Why: the seams still under
+    IoU 0.9 are whole images' worth of crops with one systematic width error (a low-contrast
+    foil's edge read a pixel out), while most crops are already right. Stage 16
+    (configs/train_seam_refiner_hard.yaml) measured it: no AP90 gained."""
     if dice not in ("batch", "crop"):
         raise ValueError(f"refiner dice: expected 'batch' or 'crop', got {dice!r}")
     if hard_weight > 0:

@@ -6,12 +6,12 @@ import importlib
 
 import pytest
 
-from bench.run_all import BENCHMARKS, STUDIES, main
+from bench.run_all import BENCHMARKS, RUNNABLE, STUDIES, main
 
 
 def test_studies_are_not_run_by_default_and_all_modules_exist() -> None:
     assert not set(STUDIES) & set(BENCHMARKS)
-    for module in {**BENCHMARKS, **STUDIES}.values():
+    for module in RUNNABLE.values():
         assert callable(importlib.import_module(module).main), module
 
 
