@@ -9,7 +9,7 @@ import pytest
 from bench.run_all import BENCHMARKS, RUNNABLE, STUDIES, main
 
 
-def test_studies_are_not_run_by_default_and_all_modules_exist() -> None:
+def test_studies_are_kept_apart_from_benchmarks_and_every_module_has_main() -> None:
     assert not set(STUDIES) & set(BENCHMARKS)
     for module in RUNNABLE.values():
         assert callable(importlib.import_module(module).main), module

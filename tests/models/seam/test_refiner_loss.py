@@ -98,6 +98,9 @@ def test_hard_weight_on_equal_crops_is_the_mean_crop_loss() -> None:
         logits, target, dice="crop", edge_weight=1.0, dice_weight=1.0, hard_weight=2.0
     )
     assert torch.allclose(one, three, atol=1e-6)
+    # equal crops weigh 1 each: the unweighted per-crop loss
+    plain = refiner_loss(logits, target, dice="crop", edge_weight=1.0, dice_weight=1.0)
+    assert torch.allclose(three, plain, atol=1e-6)
     assert torch.allclose(
         three,
         refiner_loss(
