@@ -21,6 +21,7 @@ import math
 import os
 import random
 import time
+from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any, Literal
@@ -105,6 +106,13 @@ class TrainConfig(Config):
     # online hard-example weighting of the refiner's crops (refine.refiner_loss); 0 = off
     refiner_hard_weight: float = Field(0.0, ge=0.0)
     init_lr_scale: float = 0.3  # learning rates × this when fine-tuning from --init
+    # False: only the detector comes from --init; the refiner starts afresh, shaped by this
+    # config's ``refiner`` alone (e.g. a wider one than the file's, where a GPU can train it)
+    refiner_from_init: bool = True
+    # processes that draw the refiner's crops ahead of its steps (``CropWorkers``); 0 = drawn in
+    # the training process between steps. Why: drawing a batch (restyle, JPEG, warp, photometric)
+    # is CPU work a GPU step waits for; on a 2-core CPU it would only take the net's cores
+    refiner_workers: int = Field(0, ge=0, le=64)
     # the detector's backbone (and its BatchNorm statistics) kept as they are; None = only when
     # fine-tuning from --init: on 40 images of a set the model already knew, 15 minutes of
     # training everything lost 2 of 49 seams (AP50 1.000 -> 0.950), frozen it kept them all
@@ -206,7 +214,7 @@ def detector_sample(
     return x, target
 
 
-def refiner_batch(
+def refiner_crops(
     cache: ImageCache,
     n: int,
     per_image: int,
@@ -215,7 +223,8 @@ def refiner_batch(
     cfg: RefinerConfig,
     line_p: float,
     scale_range: tuple[float, float],
-) -> tuple[torch.Tensor, torch.Tensor]:
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` refiner training crops: uint8 [n, H, L, 3] BGR and float32 [n, H, L] targets."""
     crops, targets = [], []
     while len(crops) < n:
         i = int(rng.integers(len(cache)))
@@ -227,9 +236,100 @@ def refiner_batch(
             )
             crops.append(photometric(c, rng, aug, with_jpeg=False))
             targets.append(t)
-    x = torch.from_numpy(np.stack(crops[:n])).permute(0, 3, 1, 2).float()
-    y = torch.from_numpy(np.stack(targets[:n]))[:, None].float()
+    return np.stack(crops[:n]), np.stack(targets[:n]).astype(np.float32)
+
+
+def crops_to_tensors(crops: np.ndarray, targets: np.ndarray) -> tuple[torch.Tensor, torch.Tensor]:
+    x = torch.from_numpy(crops).permute(0, 3, 1, 2).float()
+    y = torch.from_numpy(targets)[:, None].float()
     return x, y
+
+
+def refiner_batch(
+    cache: ImageCache,
+    n: int,
+    per_image: int,
+    rng: np.random.Generator,
+    aug: AugmentConfig,
+    cfg: RefinerConfig,
+    line_p: float,
+    scale_range: tuple[float, float],
+) -> tuple[torch.Tensor, torch.Tensor]:
+    return crops_to_tensors(*refiner_crops(cache, n, per_image, rng, aug, cfg, line_p, scale_range))
+
+
+def _crop_worker(
+    draw: Callable[[np.random.Generator], tuple[np.ndarray, np.ndarray]],
+    seed: list[int],
+    queue: Any,
+) -> None:
+    rng = np.random.default_rng(seed)
+    try:
+        while True:
+            queue.put(draw(rng))
+    except Exception as exc:  # the training process raises it (a worker's traceback is lost)
+        queue.put(f"refiner crop worker {seed[-1]}: {type(exc).__name__}: {exc}")
+
+
+class CropWorkers:
+    """Processes that draw refiner batches ahead of the training loop (``refiner_workers``).
+
+    Forked, so each shares the training images (``ImageCache``) copy-on-write instead of
+    receiving a pickled copy; each draws from its own generator, seeded from ``seed`` and its
+    index, so a run stays seeded, but which worker's batch comes next depends on their timing.
+    A worker's error is raised by ``get`` with its message. ``close`` ends them (they are
+    daemons too: a training process that dies takes them with it)."""
+
+    def __init__(
+        self,
+        draw: Callable[[np.random.Generator], tuple[np.ndarray, np.ndarray]],
+        workers: int,
+        seed: list[int],
+        depth: int = 3,
+    ) -> None:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork")
+        self.queue = ctx.Queue(maxsize=max(2, depth * workers))
+        self.procs = [
+            ctx.Process(target=_crop_worker, args=(draw, [*seed, k], self.queue), daemon=True)
+            for k in range(workers)
+        ]
+        # one OpenCV thread each (workers side by side fill the cores), set before the fork:
+        # cv2.setNumThreads (like torch.set_num_threads) called in a forked child waits on the
+        # parent's thread pool forever
+        threads = cv2.getNumThreads()
+        cv2.setNumThreads(1)
+        try:
+            for proc in self.procs:
+                proc.start()
+        finally:
+            cv2.setNumThreads(threads)
+
+    def get(self, timeout_s: float = 300.0) -> tuple[np.ndarray, np.ndarray]:
+        import queue
+
+        try:
+            item = self.queue.get(timeout=timeout_s)
+        except queue.Empty:
+            alive = sum(p.is_alive() for p in self.procs)
+            raise RuntimeError(
+                f"refiner crop workers: no batch in {timeout_s:.0f} s ({alive} of "
+                f"{len(self.procs)} alive)"
+            ) from None
+        if isinstance(item, str):
+            self.close()
+            raise RuntimeError(item)
+        return item
+
+    def close(self) -> None:
+        for proc in self.procs:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in self.procs:
+            proc.join(timeout=10)
+        self.queue.close()
+        self.procs = []
 
 
 # ----------------------------------------------------------------------------- schedule
@@ -311,10 +411,11 @@ class Trainer:
                     model_cfg["detector"] = init_ckpt["config"].get("detector", {})
                     # the config may grow the refiner (strip_context, full_res_block) where
                     # the file is silent
-                    model_cfg["refiner"] = {
-                        **model_cfg["refiner"],
-                        **init_ckpt["config"].get("refiner", {}),
-                    }
+                    if cfg.refiner_from_init:
+                        model_cfg["refiner"] = {
+                            **model_cfg["refiner"],
+                            **init_ckpt["config"].get("refiner", {}),
+                        }
                     model_cfg["inference"] = {
                         **model_cfg["inference"],
                         **init_ckpt["config"].get("inference", {}),
@@ -328,7 +429,7 @@ class Trainer:
         lr_scale = 1.0
         if init_ckpt is not None:
             load_state_checked(self.detector, init_ckpt["model"], init, "model")
-            if init_ckpt.get("refiner"):
+            if init_ckpt.get("refiner") and cfg.refiner_from_init:
                 file_refiner = (init_ckpt.get("config") or {}).get("refiner", {})
                 grown = RefinerNet.grown_parts(self.refiner_cfg, file_refiner)
                 load_state_checked(
@@ -375,6 +476,8 @@ class Trainer:
             )
             self.ref_module = DistributedDataParallel(self.refiner, device_ids=ids)
         self.cache = ImageCache(data)
+        self.workers: CropWorkers | None = None
+        self.worker_starts = 0
         self.last_ckpt = time.monotonic()
 
     # -- checkpoints -----------------------------------------------------------------------
@@ -510,6 +613,7 @@ class Trainer:
         while True:
             mine = period > 0 and cfg.refiner_line_p > 0
             if mine and self.state["elapsed"]["detector"] >= next_mine:
+                self._stop_workers()  # they hold the cache as it was before these axes
                 self._mine_detections()
                 next_mine = self.state["elapsed"]["detector"] + period
             stage = self._pick_stage()
@@ -606,18 +710,34 @@ class Trainer:
         if self.progress and self.rank == 0:
             print(f"[train] mined {found} detection axes on {len(self.cache)} images", flush=True)
 
-    def _refiner_step(self) -> dict[str, float]:
-        self.refiner.train()
-        x, y = refiner_batch(
+    def _draw_refiner_crops(self, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        cfg = self.cfg
+        return refiner_crops(
             self.cache,
-            self.cfg.refiner_batch,
-            self.cfg.crops_per_image,
-            self.rng,
+            cfg.refiner_batch,
+            cfg.crops_per_image,
+            rng,
             self.aug,
             self.refiner_cfg,
-            self.cfg.refiner_line_p,
-            self.cfg.refiner_scale_range,
+            cfg.refiner_line_p,
+            cfg.refiner_scale_range,
         )
+
+    def _stop_workers(self) -> None:
+        if self.workers is not None:
+            self.workers.close()
+            self.workers = None
+
+    def _refiner_step(self) -> dict[str, float]:
+        self.refiner.train()
+        if self.cfg.refiner_workers > 0:
+            if self.workers is None:  # (re)started after each mining: they copy the cache
+                self.worker_starts += 1
+                seed = [self.cfg.seed, self.rank, self.worker_starts]
+                self.workers = CropWorkers(self._draw_refiner_crops, self.cfg.refiner_workers, seed)
+            x, y = crops_to_tensors(*self.workers.get())
+        else:
+            x, y = crops_to_tensors(*self._draw_refiner_crops(self.rng))
         x, y = x.to(self.device), y.to(self.device)
         with torch.autocast(self.device.type, enabled=self.amp):
             logits = self.ref_module(x)
@@ -643,7 +763,10 @@ class Trainer:
 
     def run(self) -> dict[str, Any]:
         self.out.mkdir(parents=True, exist_ok=True)
-        self._run_interleaved()
+        try:
+            self._run_interleaved()
+        finally:
+            self._stop_workers()
         self.save()
         result: dict[str, Any] = {}
         if self.rank == 0:

@@ -149,3 +149,55 @@ def test_a_config_grows_the_refiner_a_file_lacks(
     assert set(base) < set(grown["refiner"])
     seg = SeamSegmenter.load(tmp_path / "grown" / "model.pt")
     assert seg.refiner is not None and seg.refiner.strip4 is not None
+
+
+def _ramp(rng: Any) -> tuple[Any, Any]:
+    import numpy as np
+
+    v = int(rng.integers(0, 250))
+    return np.full((2, 8, 16, 3), v, np.uint8), np.zeros((2, 8, 16), np.float32)
+
+
+def _broken(rng: Any) -> tuple[Any, Any]:
+    raise ValueError("no seam in this crop")
+
+
+def test_crop_workers_deliver_seeded_batches_and_raise_a_workers_error() -> None:
+    from models.seam.train import CropWorkers
+
+    workers = CropWorkers(_ramp, 2, [7, 0])
+    try:
+        crops, targets = workers.get(timeout_s=60)
+        assert crops.shape == (2, 8, 16, 3) and crops.dtype.name == "uint8"
+        assert targets.shape == (2, 8, 16)
+    finally:
+        workers.close()
+    assert workers.procs == []
+    broken = CropWorkers(_broken, 1, [7, 0])
+    with pytest.raises(RuntimeError, match="crop worker 0: ValueError: no seam in this crop"):
+        broken.get(timeout_s=60)
+    assert broken.procs == []  # a worker's error ends them all
+
+
+def test_a_fresh_refiner_trains_from_workers_beside_the_files_detector(
+    tiny_run: Path, strip_set: Path, tmp_path: Path
+) -> None:
+    # refiner_from_init false: the file gives the detector only; the refiner is this config's
+    # (8 channels where the file's has 16), its crops drawn by two worker processes
+    _one_step_from(
+        tiny_run / "model.pt",
+        strip_set,
+        tmp_path / "fresh",
+        refiner_from_init=False,
+        refiner={"base_channels": 8},
+        refiner_workers=2,
+        refiner_fraction=1.0,
+    )
+    out = load_checkpoint(tmp_path / "fresh" / "model.pt")
+    base = load_checkpoint(tiny_run / "model.pt")
+    assert out["config"]["refiner"]["base_channels"] == 8
+    assert tuple(out["refiner"]["stem.0.weight"].shape) == (8, 3, 3, 3)
+    steps = load_checkpoint(tmp_path / "fresh" / "checkpoint.pt")["train"]["step"]
+    assert steps == {"detector": 0, "refiner": 1}
+    key = "roi_heads.box_head.fc6.weight"
+    assert torch.equal(out["model"][key], base["model"][key])  # the detector as the file had it
