@@ -28,6 +28,7 @@ BENCHMARKS: dict[str, str] = {
 # studies: run only when named with --only (longer, and not acceptance figures)
 STUDIES: dict[str, str] = {
     "segment_quality": "bench.segment_quality",
+    "segment_ceiling": "bench.segment_ceiling",
 }
 RUNNABLE = {**BENCHMARKS, **STUDIES}
 
