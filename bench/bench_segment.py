@@ -43,20 +43,32 @@ def _resnet50_ms(width: int, height: int, threads: int, repeats: int = 3) -> flo
         torch.set_num_threads(before)
 
 
-def main(out_dir: Path) -> dict[str, Any]:
-    import torch
-
+def bench_set() -> Path:
+    """The bench's wrist set, rendered once and cached under the git-ignored runs/, keyed by
+    seed and size."""
     from datasets.synthetic.wrist_set import write_wrist_set
-    from models.seam.data import load_dataset
-    from models.seam.evaluate import evaluate_segmenter
-    from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    # rendered once and cached under the git-ignored runs/, keyed by seed and size
     runs = Path(__file__).resolve().parents[1] / "runs"
     data = runs / f"bench_segment_data_{BENCH_SEED}_{BENCH_N}"
     if not (data / "annotations.json").is_file():
         write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
-    ds = load_dataset(data)
+    return data
+
+
+def bench_data(images: int) -> dict[str, Any]:
+    """What the bench's set is, for a result's "data"."""
+    return {"generator": "datasets.synthetic.wrist_set", "seed": BENCH_SEED, "images": images}
+
+
+def main(out_dir: Path) -> dict[str, Any]:
+    import torch
+
+    from models.seam.data import load_dataset
+    from models.seam.evaluate import evaluate_segmenter
+    from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
+
+    runs = Path(__file__).resolve().parents[1] / "runs"
+    ds = load_dataset(bench_set())
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
     seg.use_threads(2)  # the target's 2 cores (ONNX Runtime's; torch keeps one)
     full = evaluate_segmenter(seg, ds, out_dir=runs / "bench_segment_eval")
@@ -65,11 +77,7 @@ def main(out_dir: Path) -> dict[str, Any]:
     w, h = ds.samples[0].width, ds.samples[0].height
     return {
         "weights": str(DEFAULT_WEIGHTS),
-        "data": {
-            "generator": "datasets.synthetic.wrist_set",
-            "seed": BENCH_SEED,
-            "images": len(ds),
-        },
+        "data": bench_data(len(ds)),
         "segm": full["segm"],
         "segm_by_kind": full["segm_by_kind"],
         "mean_iou": full["mean_iou"],

@@ -46,7 +46,7 @@ def _predict_all(seg: Any, samples: list[Any]) -> tuple[list[dict[str, Any]], li
     """COCO results, each detection's true IoU (its best truth), and per image the confident
     masks' best IoU per truth."""
     from app.io_utils import read_image
-    from models.seam.data import encode_mask
+    from models.seam.evaluate import coco_result
 
     results: list[dict[str, Any]] = []
     det_iou: list[float] = []
@@ -54,35 +54,20 @@ def _predict_all(seg: Any, samples: list[Any]) -> tuple[list[dict[str, Any]], li
     for s in samples:
         dets = seg.predict(read_image(s.path))
         truths = [g.astype(bool) for g in s.masks()]
-        for d in dets:
-            x1, y1, x2, y2 = d.box
-            results.append(
-                {
-                    "image_id": s.image_id,
-                    "category_id": 1,
-                    "segmentation": encode_mask(d.mask),
-                    "score": float(d.score),
-                    "bbox": [x1, y1, x2 - x1, y2 - y1],
-                }
-            )
-            det_iou.append(max(best_ious([d.mask], truths), default=0.0))
+        results += [coco_result(s.image_id, d) for d in dets]
+        det_iou += [max(best_ious([d.mask], truths), default=0.0) for d in dets]
         confident = [d.mask for d in dets if d.score >= seg.score_threshold]
         per_seam += [(bool(s.partly_cleaned), v) for v in best_ious(truths, confident)]
     return results, det_iou, per_seam
 
 
 def main(out_dir: Path) -> dict[str, Any]:
-    from bench.bench_segment import BENCH_N, BENCH_SEED
-    from datasets.synthetic.wrist_set import write_wrist_set
+    from bench.bench_segment import bench_data, bench_set
     from models.seam.data import load_dataset
     from models.seam.evaluate import segm_by_kind, segm_summary
     from models.seam.infer import DEFAULT_WEIGHTS, SeamSegmenter
 
-    runs = Path(__file__).resolve().parents[1] / "runs"
-    data = runs / f"bench_segment_data_{BENCH_SEED}_{BENCH_N}"
-    if not (data / "annotations.json").is_file():
-        write_wrist_set(data, n=BENCH_N, seed=BENCH_SEED)
-    ds = load_dataset(data)
+    ds = load_dataset(bench_set())
     gt = ds.coco_ground_truth()
     kinds = {s.image_id: s.partly_cleaned for s in ds.samples}
     seg = SeamSegmenter.load(DEFAULT_WEIGHTS)
@@ -117,11 +102,7 @@ def main(out_dir: Path) -> dict[str, Any]:
     partly = np.array([p for p, _ in seams_by_cut[shipped_cut]])
     return {
         "weights": str(DEFAULT_WEIGHTS),
-        "data": {
-            "generator": "datasets.synthetic.wrist_set",
-            "seed": BENCH_SEED,
-            "images": len(ds),
-        },
+        "data": bench_data(len(ds)),
         "shipped_cut": shipped_cut,
         "by_cut": by_cut,
         "iou_0.90_share_best_cut_per_seam": {

@@ -195,6 +195,18 @@ def high_iou_share(
     }
 
 
+def coco_result(image_id: int, det: Any) -> dict[str, Any]:
+    """One detection (``mask``, ``score``, ``box`` x1 y1 x2 y2) as a COCO results entry."""
+    x1, y1, x2, y2 = det.box
+    return {
+        "image_id": image_id,
+        "category_id": 1,
+        "segmentation": encode_mask(det.mask),
+        "score": float(det.score),
+        "bbox": [x1, y1, x2 - x1, y2 - y1],
+    }
+
+
 def evaluate_segmenter(
     segmenter: Any,
     dataset: SeamDataset,
@@ -227,17 +239,7 @@ def evaluate_segmenter(
         t0 = time.perf_counter()
         dets = segmenter.predict(image, refine=refine, passes=passes)
         times.append(time.perf_counter() - t0)
-        for d in dets:
-            x1, y1, x2, y2 = d.box
-            results.append(
-                {
-                    "image_id": s.image_id,
-                    "category_id": 1,
-                    "segmentation": encode_mask(d.mask),
-                    "score": float(d.score),
-                    "bbox": [x1, y1, x2 - x1, y2 - y1],
-                }
-            )
+        results += [coco_result(s.image_id, d) for d in dets]
         confident = [d.mask for d in dets if d.score >= thr]
         gts = s.masks()
         badness = 0.0

@@ -245,19 +245,6 @@ def crops_to_tensors(crops: np.ndarray, targets: np.ndarray) -> tuple[torch.Tens
     return x, y
 
 
-def refiner_batch(
-    cache: ImageCache,
-    n: int,
-    per_image: int,
-    rng: np.random.Generator,
-    aug: AugmentConfig,
-    cfg: RefinerConfig,
-    line_p: float,
-    scale_range: tuple[float, float],
-) -> tuple[torch.Tensor, torch.Tensor]:
-    return crops_to_tensors(*refiner_crops(cache, n, per_image, rng, aug, cfg, line_p, scale_range))
-
-
 def _crop_worker(
     draw: Callable[[np.random.Generator], tuple[np.ndarray, np.ndarray]],
     seed: list[int],
@@ -786,7 +773,7 @@ class Trainer:
             return
         from models.seam.export import add_int8_refiner
 
-        x, _ = refiner_batch(
+        crops, _ = refiner_crops(
             self.cache,
             n,
             self.cfg.crops_per_image,
@@ -796,7 +783,6 @@ class Trainer:
             self.cfg.refiner_line_p,
             self.cfg.refiner_scale_range,
         )
-        crops = x.permute(0, 2, 3, 1).clamp(0, 255).round().to(torch.uint8).numpy()
         add_int8_refiner(self.out / "model.pt", crops)
 
     def validate(self) -> dict[str, Any]:
