@@ -7,7 +7,7 @@ reaching IoU 0.9 with the refined map cut at other fixed values (``RefinerConfig
 (3) that share with each seam's mask taken at whichever of those cuts suits it best (an oracle:
 a per-seam width correction could win at most this). What neither ranking nor the cut wins is
 the masks' shape. A study, not an acceptance figure: run it by name
-(``python -m bench.run_all --only segment_ceiling``, ~4 min on 2 cores).
+(``python -m bench.run_all --only segment_ceiling``, 91 s on 2 cores).
 """
 
 from __future__ import annotations

@@ -14,9 +14,10 @@ scripts/gpu_wheels.sh and carry ``.whl``)::
     python3 -m pip install -q --no-index --no-deps --target /tmp/site .whl/*.whl && \\
       PYTHONPATH=/tmp/site:. python3 scripts/gpu_refiner_probe.py --out $OUT --minutes 3
 
-About 1 min of data (16 processes), ``minutes`` per width plus ~1 min of mining and validation
-each, ~1 min of evaluation: ~10 min at the defaults. ``--dry-run`` shrinks every figure for a
-CPU check of the whole path (seconds).
+Estimated, not yet measured on a GPU: ~1 min of data (16 processes; one renders ~3.7 images a
+second here), ``minutes`` per width plus ~1 min of mining and validation each, ~1 min of
+evaluation: ~10 min at the defaults. ``--dry-run`` shrinks every figure for a CPU check of the
+whole path (20 s here).
 """
 
 from __future__ import annotations
@@ -34,9 +35,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import models.seam  # noqa: E402,F401  (OMP_WAIT_POLICY before torch)
+from bench.bench_segment import BENCH_N, BENCH_SEED  # noqa: E402  (the bench's own set)
 
 RECIPE = ROOT / "configs" / "train_seam_refiner_gpu_probe.yaml"
-BENCH_SEED, BENCH_N = 77001, 200  # bench/bench_segment.py's set
 VAL_SEED = 202  # train_default's validation seed
 
 
@@ -65,8 +66,7 @@ def make_data(root: Path, images: int, chunk: int, procs: int) -> dict[str, Any]
     jobs.append(("wrist", str(root / "val"), min(30, chunk), VAL_SEED, {}))
     bench_n = BENCH_N if chunk >= 100 else chunk
     jobs.append(("wrist", str(root / "bench"), bench_n, BENCH_SEED, {}))
-    done = [p for p in jobs if (Path(p[1]) / "annotations.json").is_file()]
-    todo = [j for j in jobs if j not in done]
+    todo = [j for j in jobs if not (Path(j[1]) / "annotations.json").is_file()]
     with ProcessPoolExecutor(procs) as pool:
         list(pool.map(_write, todo))
     return {
